@@ -1,0 +1,39 @@
+cmake_minimum_required(VERSION 3.25)
+project(patrold VERSION 0.1.0 LANGUAGES CXX)
+
+# Build type is the caller's choice (no forced default); scripts/run-tests.sh picks one.
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(PATROL_WERROR "Treat compiler warnings as errors (CI sets this)" OFF)
+option(PATROL_BUILD_TESTS "Build the unit and integration tests" ON)
+option(PATROL_BUILD_BENCH "Build the Google Benchmark programs in bench/" ON)
+
+# Every dependency is a Debian 12 package; scripts/install-deps.sh installs them.
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d flann)
+find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
+find_package(SQLite3 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBSERIAL REQUIRED IMPORTED_TARGET libserial)
+find_package(Threads REQUIRED)
+
+include(cmake/PatrolWarnings.cmake)
+
+add_subdirectory(core)
+
+if(PATROL_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()
+
+if(PATROL_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

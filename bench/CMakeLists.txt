@@ -1,0 +1,1 @@
+# Google Benchmark programs: run by hand (see docs/benchmarks.md), never by ctest.

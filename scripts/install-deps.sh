@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages patrold builds and tests with, and only those that are
+# missing: idempotent, and a no-op (no apt call at all) when everything is present.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config
+  libeigen3-dev libopencv-dev libboost-dev libboost-program-options-dev
+  libsqlite3-dev libspdlog-dev libserial-dev nlohmann-json3-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+)
+# Extra groups: scripts ask for them by name (e.g. `install-deps.sh browser`).
+for group in "$@"; do
+  case "$group" in
+    pcl) packages+=(libpcl-dev) ;;
+    *) echo "install-deps.sh: unknown group '$group' (known: pcl)" >&2; exit 2 ;;
+  esac
+done
+
+missing=()
+for p in "${packages[@]}"; do
+  status=$(dpkg-query -W -f='${db:Status-Status}' "$p" 2>/dev/null || true)
+  [ "$status" = installed ] || missing+=("$p")
+done
+[ ${#missing[@]} -eq 0 ] && exit 0
+
+echo "install-deps.sh: installing ${missing[*]}"
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO=sudo
+export DEBIAN_FRONTEND=noninteractive
+# A package list that is older than a day (or absent) may not know the packages.
+if [ -z "$(find /var/lib/apt/lists -maxdepth 1 -name '*Packages*' -mmin -1440 2>/dev/null | head -1)" ]; then
+  $SUDO apt-get update -q
+fi
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

@@ -1,0 +1,2 @@
+patrol_unit_test(test_point_cloud cloud/point_cloud_test.cpp LIBS patrol_core)
+patrol_unit_test(test_illumination colour/illumination_test.cpp LIBS patrol_core)
