@@ -7,5 +7,6 @@ target_link_libraries(patrol_core
   PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_features2d opencv_flann
   PRIVATE patrol_warnings)
 
+add_subdirectory(camera)
 add_subdirectory(cloud)
 add_subdirectory(colour)
