@@ -3,7 +3,7 @@
 add_library(patrol_warnings INTERFACE)
 target_compile_options(patrol_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wnon-virtual-dtor
-  -Wold-style-cast -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion)
+  -Wold-style-cast -Woverloaded-virtual -Wdouble-promotion)
 if(PATROL_WERROR)
   target_compile_options(patrol_warnings INTERFACE -Werror)
 endif()

@@ -6,7 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   libeigen3-dev libopencv-dev libboost-dev libboost-program-options-dev
-  libsqlite3-dev libspdlog-dev libserial-dev nlohmann-json3-dev
+  libsqlite3-dev libsqlitecpp-dev libspdlog-dev libserial-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 # Extra groups: scripts ask for them by name (e.g. `install-deps.sh browser`).

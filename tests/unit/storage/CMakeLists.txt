@@ -1,0 +1,10 @@
+patrol_unit_test(test_database database_test.cpp LIBS patrol_storage)
+patrol_unit_test(test_alarm_repository alarm_repository_test.cpp LIBS patrol_storage)
+patrol_unit_test(test_webhook_repository webhook_repository_test.cpp LIBS patrol_storage)
+patrol_unit_test(test_token_repository token_repository_test.cpp LIBS patrol_storage)
+add_executable(storage_crash_writer crash_writer.cpp)
+target_link_libraries(storage_crash_writer PRIVATE patrol_storage patrol_warnings)
+patrol_unit_test(test_crash_safety crash_safety_test.cpp LIBS patrol_storage)
+target_compile_definitions(test_crash_safety PRIVATE
+  PATROL_CRASH_WRITER="$<TARGET_FILE:storage_crash_writer>")
+add_dependencies(test_crash_safety storage_crash_writer)
