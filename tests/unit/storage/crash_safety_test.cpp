@@ -18,10 +18,12 @@ namespace {
 
 using patrol::testing::TempDir;
 
-/// Runs the writer for `run_for`, kills it with SIGKILL, returns the alarm ids it
-/// reported as committed.
+/// Starts the writer, lets it commit `alarms_before_kill` alarms, waits `delay` more so
+/// the kill lands at a random point inside a later transaction, kills it with SIGKILL,
+/// and returns the alarm ids it reported as committed. Counting commits rather than
+/// sleeping a fixed time keeps the test meaningful on a slow or loaded machine.
 std::set<std::int64_t> run_and_kill(const std::filesystem::path& db, unsigned seed,
-                                    std::chrono::milliseconds run_for) {
+                                    int alarms_before_kill, std::chrono::microseconds delay) {
   int out[2];
   EXPECT_EQ(::pipe(out), 0);
   const pid_t pid = ::fork();
@@ -35,14 +37,18 @@ std::set<std::int64_t> run_and_kill(const std::filesystem::path& db, unsigned se
     ::_exit(127);
   }
   ::close(out[1]);
-  std::this_thread::sleep_for(run_for);
+  std::set<std::int64_t> committed;
+  FILE* in = ::fdopen(out[0], "r");
+  long long id = 0;
+  while (static_cast<int>(committed.size()) < alarms_before_kill &&
+         std::fscanf(in, "alarm %lld\n", &id) == 1) {
+    committed.insert(id);
+  }
+  std::this_thread::sleep_for(delay);
   ::kill(pid, SIGKILL);
   int status = 0;
   ::waitpid(pid, &status, 0);
   EXPECT_TRUE(WIFSIGNALED(status)) << "writer exited by itself, status " << status;
-  std::set<std::int64_t> committed;
-  FILE* in = ::fdopen(out[0], "r");
-  long long id = 0;
   while (std::fscanf(in, "alarm %lld\n", &id) == 1) committed.insert(id);
   std::fclose(in);
   return committed;
@@ -52,18 +58,20 @@ TEST(CrashSafety, SigkillWhileWritingLosesNothingCommitted) {
   TempDir dir;
   const auto path = dir / "p.db";
   std::mt19937 rng(20261213);
-  std::uniform_int_distribution<int> ms(30, 250);
+  std::uniform_int_distribution<int> alarms(1, 6);
+  std::uniform_int_distribution<int> delay_us(0, 40000);
   std::set<std::int64_t> committed;
-  constexpr int kIterations = 25;
+  constexpr int kIterations = 40;
   for (int i = 0; i < kIterations; ++i) {
-    const auto ids =
-        run_and_kill(path, static_cast<unsigned>(i), std::chrono::milliseconds(ms(rng)));
+    const auto ids = run_and_kill(path, static_cast<unsigned>(i), alarms(rng),
+                                  std::chrono::microseconds(delay_us(rng)));
     committed.insert(ids.begin(), ids.end());
     Database db(path);
     const auto problems = db.integrity_problems();
     ASSERT_TRUE(problems.empty()) << "after kill " << i << ": " << problems.front();
   }
-  ASSERT_GT(committed.size(), 50U) << "the writer barely ran; the test proves little";
+  // At least one committed alarm per kill, by construction of run_and_kill.
+  ASSERT_GE(committed.size(), static_cast<std::size_t>(kIterations));
   Database db(path);
   db.read([&](SQLite::Database& c) {
     SQLite::Statement alarm(c, "SELECT COUNT(*) FROM alarms WHERE id = ?");
