@@ -1,2 +1,3 @@
 add_subdirectory(core)
 add_subdirectory(storage)
+add_subdirectory(daemon)

@@ -1,0 +1,4 @@
+patrol_unit_test(test_webhook_signature webhooks/signature_test.cpp LIBS patrol_webhooks)
+patrol_unit_test(test_destination_policy webhooks/destination_policy_test.cpp LIBS patrol_webhooks)
+patrol_unit_test(test_webhook_dispatcher webhooks/dispatcher_test.cpp LIBS patrol_webhooks)
+target_compile_options(test_webhook_dispatcher PRIVATE -Wno-mismatched-new-delete)
