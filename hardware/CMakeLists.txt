@@ -1,0 +1,2 @@
+# hardware/: device protocols, drivers and emulators. One sub-folder per device family.
+add_subdirectory(sick)
