@@ -2,3 +2,4 @@ patrol_unit_test(test_lms200_telegram sick/lms200_telegram_test.cpp LIBS patrol_
 patrol_unit_test(test_lms200_reply sick/lms200_reply_test.cpp LIBS patrol_sick)
 patrol_unit_test(test_lms200_interlace sick/lms200_interlace_test.cpp LIBS patrol_sick)
 patrol_unit_test(test_ptu_protocol ptu/ptu_protocol_test.cpp LIBS patrol_ptu)
+patrol_unit_test(test_lms200_emulator emulators/lms200_emulator_test.cpp LIBS patrol_emulators)

@@ -1,0 +1,380 @@
+#include "hardware/emulators/lms200_emulator.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <thread>
+
+#include "hardware/sick/lms200_interlace.hpp"
+#include "tests/unit/hardware/emulators/pty_client.hpp"
+
+namespace patrol::emulators {
+namespace {
+
+using namespace patrol::sick;
+using testing::PtyClient;
+using namespace std::chrono_literals;
+
+// Ranges that depend on the beam angle only, so any scan can be checked beam by beam:
+// 1 m + 1 cm per degree, with no return between 170 and 175 deg.
+std::vector<double> ramp(const LmsScanRequest& r) {
+  std::vector<double> out(r.count);
+  for (std::size_t i = 0; i < r.count; ++i) {
+    const double deg = r.first_beam_deg + r.step_deg * static_cast<double>(i);
+    out[i] = (deg > 170.0 && deg < 175.0) ? std::nan("") : 1.0 + 0.01 * deg;
+  }
+  return out;
+}
+
+Measurement ramp_at(double deg) {
+  return measurement_from_mm(
+      ((deg > 170.0 && deg < 175.0) ? std::nan("") : 1.0 + 0.01 * deg) * 1000.0,
+      Units::kMillimetres);
+}
+
+struct Link {
+  explicit Link(Lms200Emulator& emulator, unsigned baud = 9600)
+      : client(emulator.device_path(), baud) {}
+
+  /// Sends `bytes` and reads until a telegram or a NAK, or `timeout`.
+  std::vector<DecoderEvent> request(const std::vector<std::uint8_t>& bytes,
+                                    std::chrono::milliseconds timeout = 1000ms) {
+    client.write(bytes);
+    return wait(timeout);
+  }
+  std::vector<DecoderEvent> wait(std::chrono::milliseconds timeout = 1000ms) {
+    std::vector<DecoderEvent> events;
+    std::vector<std::uint8_t> raw;
+    std::size_t fed = 0;
+    client.read_until(raw, timeout, [&](const std::vector<std::uint8_t>& all) {
+      decoder.feed(std::span(all).subspan(fed), events);
+      fed = all.size();
+      for (const DecoderEvent& e : events) {
+        if (e.kind != DecoderEvent::Kind::kAckByte) return true;
+      }
+      return false;
+    });
+    return events;
+  }
+  /// The first reply telegram among `events`, parsed.
+  static std::optional<Reply> reply(const std::vector<DecoderEvent>& events) {
+    for (const DecoderEvent& e : events) {
+      if (e.kind == DecoderEvent::Kind::kTelegram) return parse_reply(e.telegram);
+    }
+    return std::nullopt;
+  }
+  PtyClient client;
+  TelegramDecoder decoder;
+};
+
+LmsEmulatorOptions ramp_options() {
+  LmsEmulatorOptions o;
+  o.ranges = ramp;
+  return o;
+}
+
+TEST(Lms200Emulator, AnswersAtPowerOnRateWithAckThenReply) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const auto events = link.request(encode_request_type());
+  ASSERT_GE(events.size(), 2U);
+  EXPECT_EQ(events[0].kind, DecoderEvent::Kind::kAckByte);
+  const auto r = Link::reply(events);
+  ASSERT_TRUE(r && std::holds_alternative<TypeReply>(*r));
+  EXPECT_EQ(std::get<TypeReply>(*r).type, "LMS200;30106;V02.10 ");
+  EXPECT_EQ(emulator.mode(), OperatingMode::kOnRequest);  // ranges only on request
+}
+
+TEST(Lms200Emulator, HostAtAnotherBaudRateGetsNothingUseful) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator, 38400);  // the device is at 9600 after power-on
+  const auto events = link.request(encode_request_type(), 300ms);
+  EXPECT_FALSE(Link::reply(events).has_value());
+  EXPECT_GT(emulator.counters().mismatched_bytes, 0U);
+}
+
+TEST(Lms200Emulator, SwitchesBaudAfterReplyingAtTheOldRate) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const auto r = Link::reply(link.request(encode_switch_baud(BaudRate::k500000)));
+  ASSERT_TRUE(r && std::holds_alternative<ModeSwitchReply>(*r));
+  EXPECT_TRUE(std::get<ModeSwitchReply>(*r).accepted());
+  link.client.set_baud(500000);
+  std::this_thread::sleep_for(20ms);
+  const auto t = Link::reply(link.request(encode_request_type()));
+  ASSERT_TRUE(t && std::holds_alternative<TypeReply>(*t));
+  EXPECT_EQ(emulator.baud(), BaudRate::k500000);
+}
+
+TEST(Lms200Emulator, PacesOutputAtTheLineRate) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  ASSERT_TRUE(Link::reply(link.request(encode_set_variant({100, 100}))));
+  const auto start = Clock::now();
+  const auto r = Link::reply(link.request(encode_single_scan()));
+  const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+  ASSERT_TRUE(r && std::holds_alternative<ScanReply>(*r));
+  // ACK + 4 header + 1 command + 2 count + 101 * 2 values + 1 status + 2 CRC = 213 bytes
+  // of 10 bits at 9600 Bd: 0.222 s. Chunks may leave up to 1 ms early, and the test's
+  // own scheduling adds delay, hence 90 % below and +100 ms above.
+  const double line_s = 213 * 10.0 / 9600.0;
+  EXPECT_GT(elapsed, 0.9 * line_s);
+  EXPECT_LT(elapsed, line_s + 0.1);
+}
+
+TEST(Lms200Emulator, SingleScanCarriesTheCallbacksRanges) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const auto r = Link::reply(link.request(encode_single_scan(), 2000ms));
+  ASSERT_TRUE(r && std::holds_alternative<ScanReply>(*r));
+  const ScanReply& scan = std::get<ScanReply>(*r);
+  ASSERT_EQ(scan.values.size(), 361U);  // power-on variant 180 deg at 0.5 deg
+  EXPECT_EQ(scan.units, Units::kMillimetres);
+  for (std::size_t i = 0; i < scan.values.size(); ++i) {
+    EXPECT_EQ(scan.values[i], ramp_at(0.5 * static_cast<double>(i))) << "beam " << i;
+  }
+  EXPECT_EQ(scan.values[345].no_return, NoReturn::kBeyondRange);  // 172.5 deg: no return
+}
+
+// Switches to 500 kBd, the variant, and a mode; returns the link ready to stream.
+void prepare(Link& link, Variant variant, OperatingMode mode) {
+  ASSERT_TRUE(Link::reply(link.request(encode_switch_baud(BaudRate::k500000))));
+  link.client.set_baud(500000);
+  std::this_thread::sleep_for(20ms);
+  const auto v = Link::reply(link.request(encode_set_variant(variant)));
+  ASSERT_TRUE(v && std::holds_alternative<VariantReply>(*v));
+  ASSERT_TRUE(std::get<VariantReply>(*v).accepted);
+  const auto m = Link::reply(link.request(encode_operating_mode(mode)));
+  ASSERT_TRUE(m && std::holds_alternative<ModeSwitchReply>(*m));
+}
+
+// Collects the scans of `duration`; checks every one of them beam by beam.
+struct Stream {
+  std::size_t scans = 0;
+  std::size_t wrong = 0;
+};
+Stream collect(Link& link, Variant variant, std::chrono::milliseconds duration) {
+  Stream s;
+  const auto bytes = link.client.read_for(duration);
+  for (const DecoderEvent& e : link.decoder.feed(bytes)) {
+    if (e.kind != DecoderEvent::Kind::kTelegram) continue;
+    const Reply r = parse_reply(e.telegram);
+    if (!std::holds_alternative<ScanReply>(r)) continue;
+    const ScanReply& scan = std::get<ScanReply>(r);
+    ++s.scans;
+    bool ok = scan.values.size() == variant.beam_count();
+    for (std::size_t i = 0; ok && i < scan.values.size(); ++i) {
+      ok = scan.values[i] ==
+           ramp_at(variant.first_beam_deg() + variant.step_deg() * static_cast<double>(i));
+    }
+    if (!ok) ++s.wrong;
+  }
+  return s;
+}
+
+TEST(Lms200Emulator, StreamsAtTheMirrorRateWhenTheLineHasRoom) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const Variant v{100, 100};  // 101 beams: 212 bytes, 4.2 ms at 500 kBd < 13.3 ms
+  prepare(link, v, OperatingMode::kContinuousAll);
+  const Stream s = collect(link, v, 500ms);
+  // 75 Hz for 0.5 s = 37.5 scans; a loaded 2-core test machine may delay the emulator
+  // thread (missed revolutions are skipped, not bunched), hence 30..40.
+  EXPECT_GE(s.scans, 30U);
+  EXPECT_LE(s.scans, 40U);
+  EXPECT_EQ(s.wrong, 0U);
+}
+
+TEST(Lms200Emulator, LineSlowerThanTheMirrorSkipsScans) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const Variant v{180, 50};  // 361 beams: 732 bytes, 14.6 ms at 500 kBd > 13.3 ms
+  prepare(link, v, OperatingMode::kContinuousAll);
+  const Stream s = collect(link, v, 500ms);
+  // Every other revolution fits: 37.5 Hz -> about 18 scans in 0.5 s.
+  EXPECT_GE(s.scans, 12U);
+  EXPECT_LE(s.scans, 22U);
+  EXPECT_EQ(s.wrong, 0U);
+  EXPECT_GT(emulator.lms_counters().scans_skipped, 0U);
+}
+
+TEST(Lms200Emulator, InterlacedPartialScansAssembleIntoTheQuarterDegreeScan) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const Variant v{100, 25};
+  prepare(link, v, OperatingMode::kContinuousPartial);
+  InterlaceAssembler assembler(v);
+  std::size_t complete = 0;
+  const auto bytes = link.client.read_for(300ms);
+  for (const DecoderEvent& e : link.decoder.feed(bytes)) {
+    if (e.kind != DecoderEvent::Kind::kTelegram) continue;
+    const Reply r = parse_reply(e.telegram);
+    if (!std::holds_alternative<ScanReply>(r)) continue;
+    const auto full = assembler.add(std::get<ScanReply>(r), 0.0);
+    if (!full) continue;
+    ++complete;
+    ASSERT_EQ(full->values.size(), 401U);
+    for (std::size_t j = 0; j < 401; ++j) {
+      ASSERT_EQ(full->values[j], ramp_at(40.0 + 0.25 * static_cast<double>(j))) << "beam " << j;
+    }
+  }
+  // 75 partials/s, 4 per scan: about 5 scans in 0.3 s (the first cycle may be cut).
+  EXPECT_GE(complete, 3U);
+}
+
+TEST(Lms200Emulator, ContinuousAllAtQuarterDegreeSendsCompleteScans) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const Variant v{100, 25};
+  prepare(link, v, OperatingMode::kContinuousAll);
+  const Stream s = collect(link, v, 300ms);
+  EXPECT_GE(s.scans, 3U);  // one per four revolutions: 18.75 Hz
+  EXPECT_EQ(s.wrong, 0U);
+}
+
+TEST(Lms200Emulator, CorruptedBytesAreCaughtByTheCrcAndNoScanIsWrong) {
+  LmsEmulatorOptions o = ramp_options();
+  o.seed = 7;
+  Lms200Emulator emulator(o);
+  Link link(emulator);
+  const Variant v{100, 100};
+  prepare(link, v, OperatingMode::kContinuousAll);
+  emulator.set_faults({.corrupt_byte_probability = 0.002});  // ~35 % of 212-byte scans hit
+  const Stream s = collect(link, v, 600ms);
+  EXPECT_GT(emulator.counters().corrupted_bytes, 0U);
+  EXPECT_GT(link.decoder.counters().bad_crc, 0U);
+  EXPECT_GE(s.scans, 10U);  // the decoder recovers after each bad frame
+  EXPECT_EQ(s.wrong, 0U);
+}
+
+TEST(Lms200Emulator, DroppedBytesAreCaughtAndTheDecoderResynchronises) {
+  LmsEmulatorOptions o = ramp_options();
+  o.seed = 11;
+  Lms200Emulator emulator(o);
+  Link link(emulator);
+  const Variant v{100, 100};
+  prepare(link, v, OperatingMode::kContinuousAll);
+  emulator.set_faults({.drop_byte_probability = 0.002});
+  const Stream s = collect(link, v, 600ms);
+  EXPECT_GT(emulator.counters().dropped_bytes, 0U);
+  EXPECT_GT(link.decoder.counters().resyncs, 0U);
+  EXPECT_GE(s.scans, 10U);
+  EXPECT_EQ(s.wrong, 0U);
+}
+
+TEST(Lms200Emulator, RefusedCommandIsANakWithNoReply) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  emulator.set_faults({.refuse_probability = 1.0});
+  const auto events = link.request(encode_request_type(), 300ms);
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(events[0].kind, DecoderEvent::Kind::kNakByte);
+  EXPECT_FALSE(Link::reply(link.wait(200ms)).has_value());
+  EXPECT_EQ(emulator.counters().refused_commands, 1U);
+  emulator.set_faults({});
+  EXPECT_TRUE(Link::reply(link.request(encode_request_type())).has_value());
+}
+
+TEST(Lms200Emulator, HostTelegramWithBadCrcIsNaked) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  auto bad = encode_request_type();
+  bad.back() ^= 0x01;
+  const auto events = link.request(bad, 300ms);
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(events[0].kind, DecoderEvent::Kind::kNakByte);
+  EXPECT_EQ(emulator.lms_counters().naks_sent, 1U);
+}
+
+TEST(Lms200Emulator, SilentDeviceSendsNothingThenRecovers) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  emulator.set_faults({.silent = true});
+  link.client.write(encode_request_type());
+  EXPECT_TRUE(link.client.read_for(300ms).empty());
+  emulator.set_faults({});
+  EXPECT_TRUE(Link::reply(link.request(encode_request_type())).has_value());
+}
+
+TEST(Lms200Emulator, DisappearsAndReturnsInItsPowerOnState) {
+  Lms200Emulator emulator(ramp_options());
+  {
+    Link link(emulator);
+    ASSERT_TRUE(Link::reply(link.request(encode_switch_baud(BaudRate::k38400))));
+    link.client.set_baud(38400);
+    std::this_thread::sleep_for(20ms);
+    emulator.disappear();
+    std::vector<std::uint8_t> rest;
+    // The open port reports hang-up, as a USB-serial adapter's does when unplugged.
+    EXPECT_FALSE(link.client.read_until(rest, 500ms, [](const auto&) { return false; }));
+    EXPECT_NE(::access(emulator.device_path().c_str(), F_OK), 0);
+    EXPECT_THROW(PtyClient(emulator.device_path(), 9600), std::system_error);
+  }
+  emulator.reappear();
+  Link again(emulator);  // back at 9600: the baud switch did not survive
+  const auto r = Link::reply(again.request(encode_request_type()));
+  ASSERT_TRUE(r && std::holds_alternative<TypeReply>(*r));
+  EXPECT_EQ(emulator.counters().disappearances, 1U);
+}
+
+TEST(Lms200Emulator, ResetRepliesThenSendsPowerOnAt9600) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  ASSERT_TRUE(Link::reply(link.request(encode_switch_baud(BaudRate::k38400))));
+  link.client.set_baud(38400);
+  std::this_thread::sleep_for(20ms);
+  const auto r = Link::reply(link.request(encode_reset()));
+  ASSERT_TRUE(r && std::holds_alternative<ResetReply>(*r));
+  link.client.set_baud(9600);
+  const auto p = Link::reply(link.wait(1000ms));
+  ASSERT_TRUE(p && std::holds_alternative<PowerOnReply>(*p));
+  EXPECT_EQ(std::get<PowerOnReply>(*p).text, "LMS200;30106;V02.10 ");
+  EXPECT_EQ(emulator.baud(), BaudRate::k9600);
+}
+
+TEST(Lms200Emulator, ConfigurationNeedsSetupModeAndChangesUnits) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const auto read = Link::reply(link.request(encode_read_config()));
+  ASSERT_TRUE(read && std::holds_alternative<ConfigReply>(*read));
+  ConfigBlock config = std::get<ConfigReply>(*read).config;
+  EXPECT_GE(config.bytes.size(), kMinConfigLength);
+  EXPECT_EQ(config.units(), Units::kMillimetres);
+  config.set_units(Units::kCentimetres);
+  // Refused outside setup mode, and with a wrong password.
+  auto w = Link::reply(link.request(encode_write_config(config)));
+  ASSERT_TRUE(w && std::holds_alternative<ConfigWriteReply>(*w));
+  EXPECT_FALSE(std::get<ConfigWriteReply>(*w).accepted);
+  const auto bad = Link::reply(link.request(encode_setup_mode("WRONG_PW")));
+  ASSERT_TRUE(bad && std::holds_alternative<ModeSwitchReply>(*bad));
+  EXPECT_EQ(std::get<ModeSwitchReply>(*bad).result, 1);
+  const auto good = Link::reply(link.request(encode_setup_mode()));
+  ASSERT_TRUE(good && std::holds_alternative<ModeSwitchReply>(*good));
+  EXPECT_TRUE(std::get<ModeSwitchReply>(*good).accepted());
+  w = Link::reply(link.request(encode_write_config(config)));
+  ASSERT_TRUE(w && std::holds_alternative<ConfigWriteReply>(*w));
+  EXPECT_TRUE(std::get<ConfigWriteReply>(*w).accepted);
+  const auto s = Link::reply(link.request(encode_single_scan(), 2000ms));
+  ASSERT_TRUE(s && std::holds_alternative<ScanReply>(*s));
+  EXPECT_EQ(std::get<ScanReply>(*s).units, Units::kCentimetres);
+  EXPECT_EQ(std::get<ScanReply>(*s).values[0].value, 100);  // 1.00 m at 0 deg in cm
+}
+
+TEST(Lms200Emulator, StatusAndIncorrectCommand) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const auto st = Link::reply(link.request(encode_request_status()));
+  ASSERT_TRUE(st && std::holds_alternative<StatusReply>(*st));
+  EXPECT_EQ(std::get<StatusReply>(*st).software_version(), "V02.10 ");
+  EXPECT_EQ(std::get<StatusReply>(*st).operating_mode(), 0x25);
+  const auto bad = Link::reply(link.request(encode(kHostAddress, std::vector<std::uint8_t>{0x55})));
+  ASSERT_TRUE(bad && std::holds_alternative<IncorrectCommandReply>(*bad));
+  const auto unsupported = Link::reply(
+      link.request(encode(kHostAddress, std::vector<std::uint8_t>{0x3B, 180, 0, 25, 0})));
+  ASSERT_TRUE(unsupported && std::holds_alternative<VariantReply>(*unsupported));
+  EXPECT_FALSE(std::get<VariantReply>(*unsupported).accepted);
+}
+
+}  // namespace
+}  // namespace patrol::emulators
