@@ -3,3 +3,6 @@ patrol_unit_test(test_lms200_reply sick/lms200_reply_test.cpp LIBS patrol_sick)
 patrol_unit_test(test_lms200_interlace sick/lms200_interlace_test.cpp LIBS patrol_sick)
 patrol_unit_test(test_ptu_protocol ptu/ptu_protocol_test.cpp LIBS patrol_ptu)
 patrol_unit_test(test_lms200_emulator emulators/lms200_emulator_test.cpp LIBS patrol_emulators)
+patrol_unit_test(test_ptu_emulator emulators/ptu_emulator_test.cpp LIBS patrol_emulators)
+patrol_unit_test(test_libserial_pty emulators/libserial_pty_test.cpp
+  LIBS patrol_emulators PkgConfig::LIBSERIAL)
