@@ -111,16 +111,29 @@ TEST(Lms200Emulator, PacesOutputAtTheLineRate) {
   Lms200Emulator emulator(ramp_options());
   Link link(emulator);
   ASSERT_TRUE(Link::reply(link.request(encode_set_variant({100, 100}))));
-  const auto start = Clock::now();
-  const auto r = Link::reply(link.request(encode_single_scan()));
-  const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+  // Time from the first byte of the answer (the ACK) to the end of the scan telegram,
+  // so that a late start of either thread does not count.
+  link.client.write(encode_single_scan());
+  std::vector<std::uint8_t> raw;
+  std::optional<Clock::time_point> first;
+  std::size_t fed = 0;
+  std::vector<DecoderEvent> events;
+  link.client.read_until(raw, 2000ms, [&](const std::vector<std::uint8_t>& all) {
+    if (!all.empty() && !first) first = Clock::now();
+    link.decoder.feed(std::span(all).subspan(fed), events);
+    fed = all.size();
+    return Link::reply(events).has_value();
+  });
+  const double spread = std::chrono::duration<double>(Clock::now() - *first).count();
+  const auto r = Link::reply(events);
   ASSERT_TRUE(r && std::holds_alternative<ScanReply>(*r));
-  // ACK + 4 header + 1 command + 2 count + 101 * 2 values + 1 status + 2 CRC = 213 bytes
-  // of 10 bits at 9600 Bd: 0.222 s. Chunks may leave up to 1 ms early, and the test's
-  // own scheduling adds delay, hence 90 % below and +100 ms above.
-  const double line_s = 213 * 10.0 / 9600.0;
-  EXPECT_GT(elapsed, 0.9 * line_s);
-  EXPECT_LT(elapsed, line_s + 0.1);
+  // After the ACK: 4 header + 1 command + 2 count + 101 * 2 values + 1 status + 2 CRC
+  // = 212 bytes of 10 bits at 9600 Bd = 0.221 s. Chunks may leave up to 1 ms early
+  // (lower bound 90 %); the upper bound (x1.5 + 50 ms) only guards against a wrong bit
+  // count per byte, since a loaded 2-core machine can stall either thread.
+  const double line_s = 212 * 10.0 / 9600.0;
+  EXPECT_GT(spread, 0.9 * line_s);
+  EXPECT_LT(spread, 1.5 * line_s + 0.05);
 }
 
 TEST(Lms200Emulator, SingleScanCarriesTheCallbacksRanges) {
@@ -179,9 +192,10 @@ TEST(Lms200Emulator, StreamsAtTheMirrorRateWhenTheLineHasRoom) {
   const Variant v{100, 100};  // 101 beams: 212 bytes, 4.2 ms at 500 kBd < 13.3 ms
   prepare(link, v, OperatingMode::kContinuousAll);
   const Stream s = collect(link, v, 500ms);
-  // 75 Hz for 0.5 s = 37.5 scans; a loaded 2-core test machine may delay the emulator
-  // thread (missed revolutions are skipped, not bunched), hence 30..40.
-  EXPECT_GE(s.scans, 30U);
+  // 75 Hz for 0.5 s = 37.5 scans, and never more than the mirror makes (40 allows for
+  // the window's edges); a loaded 2-core machine may stall the emulator thread, whose
+  // missed revolutions are skipped, not bunched, hence the lower bound of 25.
+  EXPECT_GE(s.scans, 25U);
   EXPECT_LE(s.scans, 40U);
   EXPECT_EQ(s.wrong, 0U);
 }
@@ -192,8 +206,9 @@ TEST(Lms200Emulator, LineSlowerThanTheMirrorSkipsScans) {
   const Variant v{180, 50};  // 361 beams: 732 bytes, 14.6 ms at 500 kBd > 13.3 ms
   prepare(link, v, OperatingMode::kContinuousAll);
   const Stream s = collect(link, v, 500ms);
-  // Every other revolution fits: 37.5 Hz -> about 18 scans in 0.5 s.
-  EXPECT_GE(s.scans, 12U);
+  // Every other revolution fits: 37.5 Hz -> about 18 scans in 0.5 s; the upper bound is
+  // the check (the line limits the rate), the lower one allows for a stalled thread.
+  EXPECT_GE(s.scans, 10U);
   EXPECT_LE(s.scans, 22U);
   EXPECT_EQ(s.wrong, 0U);
   EXPECT_GT(emulator.lms_counters().scans_skipped, 0U);

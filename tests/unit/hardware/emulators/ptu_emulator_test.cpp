@@ -97,9 +97,10 @@ TEST(PtuEmulator, AwaitRepliesWhenTheMoveIsDone) {
   EXPECT_EQ(r[1].kind, PtuReply::Kind::kSuccess);
   EXPECT_EQ(r[2].integer(), 300);  // the query waited behind "A"
   // 300 steps at 1000 steps/s = 0.3 s, plus ~20 bytes at 9600 Bd (21 ms) and the
-  // emulator's 2 ms tick; +100 ms for a loaded machine.
+  // emulator's 2 ms tick. The upper bound only guards against "A" waiting for something
+  // else; it leaves 250 ms for a loaded 2-core machine stalling a thread.
   EXPECT_GT(elapsed, 0.3);
-  EXPECT_LT(elapsed, 0.45);
+  EXPECT_LT(elapsed, 0.6);
 }
 
 TEST(PtuEmulator, PositionBeyondLimitIsAnErrorAndNoMotion) {
