@@ -1,6 +1,8 @@
 #include "hardware/emulators/lms200_emulator.hpp"
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 #include <variant>
 
 namespace patrol::emulators {
@@ -12,7 +14,17 @@ Lms200Emulator::Lms200Emulator(LmsEmulatorOptions options)
   if (!options_.ranges) {
     options_.ranges = [](const LmsScanRequest& r) { return std::vector<double>(r.count, 4.0); };
   }
+  if (!options_.variant.supported()) {
+    throw std::invalid_argument("LMS emulator: unsupported variant " +
+                                std::to_string(options_.variant.angle_deg) + " deg at " +
+                                std::to_string(options_.variant.resolution_cdeg) + "/100 deg");
+  }
   if (options_.config_length < kMinConfigLength) options_.config_length = kMinConfigLength;
+  // Variant and configuration live in the device's EEPROM: set once, kept across
+  // power cycles.
+  variant_ = options_.variant;
+  config_.bytes.assign(options_.config_length, 0);
+  config_.set_units(options_.units);
   started_ = Clock::now();
   start();
 }
@@ -50,11 +62,6 @@ void Lms200Emulator::on_power_on(Clock::time_point now) {
   pending_baud_.reset();
   mode_ = OperatingMode::kOnRequest;
   setup_ = false;
-  if (!variant_.supported()) variant_ = options_.variant;
-  if (config_.bytes.empty()) {
-    config_.bytes.assign(options_.config_length, 0);
-    config_.set_units(options_.units);
-  }
   reboot_at_.reset();
   decoder_.reset();
   next_revolution_ = now;

@@ -86,6 +86,20 @@ TEST(Lms200Emulator, AnswersAtPowerOnRateWithAckThenReply) {
   EXPECT_EQ(emulator.mode(), OperatingMode::kOnRequest);  // ranges only on request
 }
 
+TEST(Lms200Emulator, TakesItsPowerOnVariantAndUnitsFromTheOptions) {
+  LmsEmulatorOptions o = ramp_options();
+  o.variant = {100, 50};
+  o.units = Units::kCentimetres;
+  Lms200Emulator emulator(o);
+  Link link(emulator);
+  const auto r = Link::reply(link.request(encode_single_scan(), 2000ms));
+  ASSERT_TRUE(r && std::holds_alternative<ScanReply>(*r));
+  EXPECT_EQ(std::get<ScanReply>(*r).values.size(), 201U);
+  EXPECT_EQ(std::get<ScanReply>(*r).units, Units::kCentimetres);
+  o.variant = {180, 25};
+  EXPECT_THROW(Lms200Emulator{o}, std::invalid_argument);
+}
+
 TEST(Lms200Emulator, HostAtAnotherBaudRateGetsNothingUseful) {
   Lms200Emulator emulator(ramp_options());
   Link link(emulator, 38400);  // the device is at 9600 after power-on
