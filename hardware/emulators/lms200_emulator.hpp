@@ -28,6 +28,8 @@ struct LmsScanRequest {
 };
 /// Ranges in metres, one per beam; NaN, infinite or negative = no return. A vector of
 /// another length is padded / cut with "invalid" codes (a bug of the callback, counted).
+/// Called on the emulator's thread with its lock held: it must not call the emulator,
+/// and should return within a revolution (13 ms) or revolutions are skipped.
 using LmsRangeSource = std::function<std::vector<double>(const LmsScanRequest&)>;
 
 struct LmsEmulatorOptions {

@@ -262,34 +262,42 @@ TEST(Lms200Emulator, ContinuousAllAtQuarterDegreeSendsCompleteScans) {
   EXPECT_EQ(s.wrong, 0U);
 }
 
-TEST(Lms200Emulator, CorruptedBytesAreCaughtByTheCrcAndNoScanIsWrong) {
+// 0.6 s of 101-beam scans at 500 kBd with `faults` switched on once streaming.
+struct FaultRun {
+  Stream stream;
+  DecoderCounters decoder;
+  EmulatorCounters emulator;
+};
+FaultRun stream_with(const FaultSettings& faults, std::uint64_t seed) {
   LmsEmulatorOptions o = ramp_options();
-  o.seed = 7;
+  o.seed = seed;
   Lms200Emulator emulator(o);
   Link link(emulator);
   const Variant v{100, 100};
   prepare(link, v, OperatingMode::kContinuousAll);
-  emulator.set_faults({.corrupt_byte_probability = 0.002});  // ~35 % of 212-byte scans hit
-  const Stream s = collect(link, v, 600ms);
-  EXPECT_GT(emulator.counters().corrupted_bytes, 0U);
-  EXPECT_GT(link.decoder.counters().bad_crc, 0U);
-  EXPECT_GE(s.scans, 10U);  // the decoder recovers after each bad frame
-  EXPECT_EQ(s.wrong, 0U);
+  emulator.set_faults(faults);
+  FaultRun run;
+  run.stream = collect(link, v, 600ms);
+  run.decoder = link.decoder.counters();
+  run.emulator = emulator.counters();
+  return run;
+}
+
+TEST(Lms200Emulator, CorruptedBytesAreCaughtByTheCrcAndNoScanIsWrong) {
+  // 0.2 % per byte hits about 35 % of the 212-byte scans.
+  const FaultRun run = stream_with({.corrupt_byte_probability = 0.002}, 7);
+  EXPECT_GT(run.emulator.corrupted_bytes, 0U);
+  EXPECT_GT(run.decoder.bad_crc, 0U);
+  EXPECT_GE(run.stream.scans, 10U);  // the decoder recovers after each bad frame
+  EXPECT_EQ(run.stream.wrong, 0U);
 }
 
 TEST(Lms200Emulator, DroppedBytesAreCaughtAndTheDecoderResynchronises) {
-  LmsEmulatorOptions o = ramp_options();
-  o.seed = 11;
-  Lms200Emulator emulator(o);
-  Link link(emulator);
-  const Variant v{100, 100};
-  prepare(link, v, OperatingMode::kContinuousAll);
-  emulator.set_faults({.drop_byte_probability = 0.002});
-  const Stream s = collect(link, v, 600ms);
-  EXPECT_GT(emulator.counters().dropped_bytes, 0U);
-  EXPECT_GT(link.decoder.counters().resyncs, 0U);
-  EXPECT_GE(s.scans, 10U);
-  EXPECT_EQ(s.wrong, 0U);
+  const FaultRun run = stream_with({.drop_byte_probability = 0.002}, 11);
+  EXPECT_GT(run.emulator.dropped_bytes, 0U);
+  EXPECT_GT(run.decoder.resyncs, 0U);
+  EXPECT_GE(run.stream.scans, 10U);
+  EXPECT_EQ(run.stream.wrong, 0U);
 }
 
 TEST(Lms200Emulator, RefusedCommandIsANakWithNoReply) {
