@@ -1,3 +1,6 @@
 patrol_unit_test(test_point_cloud cloud/point_cloud_test.cpp LIBS patrol_core)
 patrol_unit_test(test_illumination colour/illumination_test.cpp LIBS patrol_core)
 patrol_unit_test(test_pinhole_camera camera/pinhole_camera_test.cpp LIBS patrol_core)
+patrol_unit_test(test_ndt_build ndt/ndt_build_test.cpp LIBS patrol_core)
+patrol_unit_test(test_colour_ndt ndt/colour_ndt_test.cpp LIBS patrol_core)
+patrol_unit_test(test_ndt_serialisation ndt/ndt_serialisation_test.cpp LIBS patrol_core Boost::headers)

@@ -1,0 +1,197 @@
+#pragma once
+
+// The Colour 3D-NDT reference model (paper Sec. IV) and its per-point difference scores
+// (Sec. V). Build with build_colour_ndt(), query with ColourNdt::query(), store with
+// ColourNdt::serialise(); docs/ndt.md describes the choices and the byte format.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "core/cloud/point_cloud.hpp"
+#include "core/ndt/cell_map.hpp"
+#include "core/ndt/ndt_params.hpp"
+
+namespace patrol {
+
+/// One Gaussian of the model: a cell, or a sub-cell left by adaptive splitting.
+struct NdtGaussian {
+  CellIndex cell;                        ///< the grid cell it lies in
+  std::uint32_t point_count = 0;         ///< points it was fitted to (Eq. 2, 3)
+  Eigen::Vector3f mean;                  ///< metres, model frame (Eq. 2)
+  Eigen::Matrix3f covariance;            ///< m^2, unbiased (Eq. 3), regularised
+  std::uint32_t colour_point_count = 0;  ///< coloured points among them; 0: no colour
+  Eigen::Vector3f colour_mean;           ///< RGB 0..255, normalised colours (Sec. IV-B)
+  Eigen::Matrix3f colour_covariance;     ///< RGB^2, unbiased, regularised
+  bool has_colour() const { return colour_point_count > 0; }
+};
+
+/// What a score means for one point.
+enum class ScoreStatus : std::uint8_t {
+  kScored = 0,         ///< the score is valid
+  kNoModel = 1,        ///< no Gaussian in the candidate cells: nothing to compare with
+  kNotColoured = 2,    ///< colour only: the query point has no colour
+  kNoColourModel = 3,  ///< colour only: the candidates carry no colour statistics
+  kInvalidPoint = 4,   ///< non-finite coordinates
+};
+
+/// Scores of a cloud as arrays, one entry per point. A score is in [0, 1], 0 meaning
+/// well explained by the model, and NaN wherever its status is not kScored.
+struct NdtScores {
+  std::vector<float> spatial;  ///< Sec. V-A
+  std::vector<float> colour;   ///< Sec. V-B
+  std::vector<ScoreStatus> spatial_status;
+  std::vector<ScoreStatus> colour_status;
+
+  std::size_t size() const { return spatial.size(); }
+  void resize(std::size_t n);
+};
+
+/// Scores of one point.
+struct NdtPointScore {
+  float spatial = 0.0F;
+  float colour = 0.0F;
+  ScoreStatus spatial_status = ScoreStatus::kNoModel;
+  ScoreStatus colour_status = ScoreStatus::kNoModel;
+};
+
+/// Bytes that are not a model this build can read.
+class NdtFormatError : public std::runtime_error {
+ public:
+  enum class Kind { kBadMagic, kUnsupportedVersion, kTruncated, kChecksumMismatch, kInvalid };
+  NdtFormatError(Kind kind, const std::string& what) : std::runtime_error(what), kind_(kind) {}
+  Kind kind() const { return kind_; }
+
+ private:
+  Kind kind_;
+};
+
+/// The reference model. Immutable once built; queries are const and thread-safe.
+class ColourNdt {
+ public:
+  /// The byte format version serialise() writes and deserialise() reads.
+  static constexpr std::uint32_t kFormatVersion = 1;
+
+  ColourNdt() : ColourNdt(NdtParams{}, {}) {}
+
+  const NdtParams& params() const { return params_; }
+  /// All Gaussians, ordered by cell (x, then y, then z), a cell's Gaussians together.
+  std::span<const NdtGaussian> gaussians() const { return gaussians_; }
+  bool empty() const { return gaussians_.empty(); }
+  /// Cells holding at least one Gaussian.
+  std::size_t cell_count() const { return cell_count_; }
+  /// True when at least one Gaussian has colour statistics.
+  bool has_colour() const { return has_colour_; }
+
+  /// The grid cell holding `p`; nullopt for non-finite or absurdly far coordinates.
+  std::optional<CellIndex> cell_of(const Eigen::Vector3f& p) const;
+  /// The Gaussians of one cell (empty when it has none).
+  std::span<const NdtGaussian> gaussians_in(const CellIndex& cell) const;
+  /// The union of the cells holding Gaussians (cell-aligned); nullopt for an empty model.
+  std::optional<Eigen::AlignedBox3f> bounds() const;
+
+  /// Scores one point; `colour` null for an uncoloured point.
+  NdtPointScore score(const Eigen::Vector3f& p, const Rgb* colour, const NdtQueryParams& q) const;
+  NdtPointScore score(const Eigen::Vector3f& p, const Rgb* colour) const {
+    return score(p, colour, params_.query);
+  }
+
+  /// Scores points [first, last) of `cloud` into the same entries of `out`, which must
+  /// already have cloud.size() entries. Disjoint ranges may run on different threads;
+  /// no allocation. Colours must be normalised as the model's were.
+  void query(const PointCloud& cloud, std::size_t first, std::size_t last, const NdtQueryParams& q,
+             NdtScores& out) const;
+  /// Scores the whole cloud on the calling thread.
+  NdtScores query(const PointCloud& cloud, const NdtQueryParams& q) const;
+  NdtScores query(const PointCloud& cloud) const { return query(cloud, params_.query); }
+
+  /// The compact little-endian byte form (docs/ndt.md); deserialise(serialise()) is equal.
+  std::vector<std::uint8_t> serialise() const;
+  /// Reads serialise()'s bytes; throws NdtFormatError naming the problem.
+  static ColourNdt deserialise(std::span<const std::uint8_t> bytes);
+
+  /// A model of these Gaussians (ordered as gaussians() says, covariances positive
+  /// definite). build_colour_ndt() and deserialise() use it.
+  ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians);
+
+ private:
+  // One side (spatial or colour) of a Gaussian in the form the query wants: principal
+  // axes as rows, 1/eigenvalue, support half-width per axis (see ScoreDistance).
+  struct Component {
+    Eigen::Vector3f mean;
+    Eigen::Matrix3f axes;
+    Eigen::Vector3f inv_lambda;
+    Eigen::Vector3f half_width;
+  };
+  struct QueryGaussian {
+    Component spatial;
+    Component colour;
+    bool has_colour = false;
+  };
+  // A cell that holds Gaussians or neighbours one that does: its candidates are
+  // candidates_[offset, offset + own) in the cell itself, then up to `all` with the
+  // neighbours'.
+  struct QueryCell {
+    std::uint32_t offset = 0;
+    std::uint32_t own = 0;
+    std::uint32_t all = 0;
+  };
+  struct CellRange {
+    std::uint32_t first = 0;
+    std::uint32_t count = 0;
+  };
+
+  static Component make_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
+                                  double floor_variance);
+  NdtPointScore score_in(const Eigen::Vector3f& p, const Rgb* colour, const QueryCell* cell,
+                         const NdtQueryParams& q) const;
+  const QueryCell* find_query_cell(const Eigen::Vector3f& p) const;
+
+  NdtParams params_;
+  std::vector<NdtGaussian> gaussians_;
+  std::vector<QueryGaussian> query_gaussians_;
+  std::vector<std::uint32_t> candidates_;
+  ndt_detail::FlatCellMap<CellRange> cells_;
+  ndt_detail::FlatCellMap<QueryCell> query_cells_;
+  std::size_t cell_count_ = 0;
+  bool has_colour_ = false;
+  float inv_cell_size_ = 2.0F;
+};
+
+/// Counts of a build: where the points went.
+struct NdtBuildStats {
+  std::size_t input_points = 0;
+  std::size_t used_points = 0;           ///< points in cells that got Gaussians
+  std::size_t skipped_non_finite = 0;    ///< NaN or inf coordinates
+  std::size_t skipped_out_of_range = 0;  ///< beyond the +-2^20-cell grid
+  std::size_t occupied_cells = 0;        ///< cells holding any point
+  std::size_t sparse_cells = 0;          ///< occupied cells with fewer than min_points
+  std::size_t model_cells = 0;           ///< cells holding Gaussians
+  std::size_t gaussians = 0;
+  std::size_t gaussians_with_colour = 0;
+  std::size_t spatial_splits = 0;  ///< Sec. IV-A splits performed
+  std::size_t colour_splits = 0;   ///< Sec. IV-C splits performed
+  std::size_t depth_limited = 0;   ///< leaves that wanted a split at max depth
+};
+
+struct NdtBuildResult {
+  ColourNdt model;
+  NdtBuildStats stats;
+};
+
+/// Builds the Colour 3D-NDT of `cloud` (positions in the model frame; colours already
+/// normalised by the caller, see normalise_illumination). Points with colour_valid 0
+/// count spatially but not in colour statistics. Throws std::invalid_argument for
+/// parameters that make no sense.
+NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params = {});
+
+/// Throws std::invalid_argument naming the first parameter that makes no sense.
+void validate(const NdtParams& params);
+
+}  // namespace patrol

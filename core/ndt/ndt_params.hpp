@@ -1,0 +1,97 @@
+#pragma once
+
+#include <cstdint>
+
+namespace patrol {
+
+/// How a split threshold is read, since the paper's units are ambiguous (Sec. IV-A gives
+/// 0.001 m^3 for a product of eigenvalues, which are variances in m^2; Sec. IV-C gives 10
+/// for an eigenvalue "referring to RGB values", which reads like a deviation).
+/// docs/ndt.md compares the two on the scales that matter.
+enum class SplitCriterion : std::uint8_t {
+  /// The eigenvalues themselves (variances: m^2 spatially, RGB^2 in colour).
+  kVariance = 0,
+  /// Their square roots (standard deviations: m spatially, RGB units in colour).
+  kStandardDeviation = 1,
+};
+
+/// The distance d that enters the difference score 1 - exp(-d^2) (Sec. V, Eq. 6, 7).
+enum class ScoreDistance : std::uint8_t {
+  /// The Mahalanobis distance to the mean, Eq. 6 and 7 as printed. A surface point at
+  /// the edge of its cell is sqrt(3) standard deviations from the mean in the plane, so
+  /// correct points score ~0.95 there and 0.75 on average over a planar cell.
+  kMahalanobis = 0,
+  /// The Mahalanobis distance of the part of the offset that lies outside the support of
+  /// the Gaussian: along each principal axis, the first sqrt(6 (lambda - floor^2)) (the
+  /// extent of a uniform patch with that variance beyond the sensor-noise floor, widened
+  /// so that any in-plane orientation of the patch is covered) is explained by the model.
+  /// Across a surface the support is ~0 and this is Eq. 6; along it, a point anywhere on
+  /// the sampled patch is explained.
+  kOutsideSupport = 1,
+};
+
+/// Options of the difference query (Sec. V); stored with the model as its defaults.
+struct NdtQueryParams {
+  /// Also try the Gaussians of the 26 neighbouring cells, so that a point just across
+  /// a cell border from the surface it belongs to is not flagged. Not in the paper (it
+  /// uses the point's own cell only).
+  bool neighbour_candidates = true;
+  /// See ScoreDistance: kOutsideSupport, since Eq. 6 as printed flags most points of an
+  /// unchanged plane (tests/unit/core/ndt/ndt_query_test.cpp measures both).
+  ScoreDistance distance = ScoreDistance::kOutsideSupport;
+};
+
+/// Parameters of the Colour 3D-NDT (paper Sec. IV); defaults are the paper's where it
+/// gives one.
+struct NdtParams {
+  /// Edge of a cubic grid cell, metres. The paper does not state its cell size (it only
+  /// sub-samples its scans at 0.1 m); 0.5 m keeps a room-sized model to a few thousand
+  /// cells and is large enough for the split criterion to act (docs/ndt.md).
+  double cell_size = 0.5;
+  /// A cell or sub-cell gets a Gaussian only with at least this many points (Sec. IV: 5);
+  /// also the smallest side a split may leave, and the fewest coloured points for colour
+  /// statistics.
+  std::uint32_t min_points = 5;
+
+  /// Adaptive spatial splitting (Sec. IV-A).
+  bool split = true;
+  /// Whether Eq. 4 multiplies variances or standard deviations.
+  SplitCriterion split_criterion = SplitCriterion::kStandardDeviation;
+  /// Split when the product of the three eigenvalues (or deviations) exceeds this: the
+  /// paper's 0.001 (m^6 as variances, m^3 as deviations).
+  double split_threshold = 0.001;
+
+  /// Keep colour statistics per sub-cell (Sec. IV-B); needs a coloured cloud.
+  bool colour = true;
+  /// Split in colour space (Sec. IV-C).
+  bool colour_split = true;
+  /// Whether the largest colour eigenvalue is compared as a variance or a deviation.
+  SplitCriterion colour_split_criterion = SplitCriterion::kStandardDeviation;
+  /// Colour split when the largest colour eigenvalue (or deviation) exceeds this: the
+  /// paper's 10, RGB 0..255 (RGB^2 as a variance, RGB units as a deviation).
+  double colour_split_threshold = 10.0;
+
+  /// Spatial and colour splits together stop at this depth (2^depth sub-cells at most),
+  /// which bounds the work on volumetric clutter. Not in the paper.
+  std::uint32_t max_split_depth = 8;
+
+  /// Absolute floor on the spatial standard deviation along every axis, metres: the
+  /// sensor's range noise (~1 cm for a SICK LMS 200). A planar or 5-point covariance is
+  /// singular; the floor makes it invertible and stops the query from calling a point
+  /// 1 mm off a noiseless plane a change.
+  double spatial_noise_sigma = 0.01;
+  /// Absolute floor on the colour standard deviation, RGB units (0..255): camera noise
+  /// and 8-bit rounding, amplified by illumination normalisation in dark pixels. Uniform
+  /// paint gives a near-singular colour covariance otherwise.
+  double colour_noise_sigma = 3.0;
+  /// Largest/smallest eigenvalue ratio after the floor (both spatial and colour): keeps
+  /// the inverse well conditioned in float on large cells where the floor is tiny
+  /// against the extent. 1000 (deviation ratio ~32): PCL's 100 suits registration but
+  /// would thicken a 2 m planar cell to 6 cm.
+  double max_eigenvalue_ratio = 1000.0;
+
+  /// Defaults of the query, kept with the model.
+  NdtQueryParams query;
+};
+
+}  // namespace patrol
