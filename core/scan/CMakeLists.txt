@@ -1,0 +1,1 @@
+target_sources(patrol_core PRIVATE calibration.cpp colourise.cpp raw_scan.cpp)

@@ -1,0 +1,12 @@
+# patrol_hardware: device interfaces, the clock abstraction and the acquisition routine
+# that drives them (DESIGN.md section 1: hardware -> core).
+add_library(patrol_hardware)
+target_include_directories(patrol_hardware PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(patrol_hardware PUBLIC patrol_core PRIVATE patrol_warnings)
+target_sources(patrol_hardware PRIVATE
+  devices/clock.cpp devices/device_error.cpp acquisition/stop_acquisition.cpp)
+
+add_subdirectory(dataset)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)
+  add_subdirectory(sim)
+endif()
