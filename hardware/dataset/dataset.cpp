@@ -195,7 +195,12 @@ json parse_json_file(const fs::path& path) {
 std::vector<std::uint8_t> read_bytes(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw DatasetError(path, "(file)", "cannot open");
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  in.seekg(0, std::ios::end);
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(in.tellg()));
+  in.seekg(0);
+  in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  if (!in) throw DatasetError(path, "(file)", "cannot read");
+  return bytes;
 }
 
 cv::Mat read_image(const fs::path& path, int flags, int type, const char* what, int width,

@@ -1,0 +1,1 @@
+patrol_unit_test(test_dataset dataset/dataset_test.cpp LIBS patrol_dataset opencv_imgcodecs)
