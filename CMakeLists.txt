@@ -26,6 +26,7 @@ include(cmake/PatrolWarnings.cmake)
 
 add_subdirectory(core)
 add_subdirectory(hardware)
+add_subdirectory(daemon)
 
 if(PATROL_BUILD_TESTS)
   enable_testing()

@@ -1,0 +1,16 @@
+add_executable(patrolctl main.cpp cli.cpp dataset_commands.cpp scan_commands.cpp)
+target_include_directories(patrolctl PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(patrolctl PRIVATE patrol_dataset patrol_core Boost::program_options
+  patrol_warnings)
+if(TARGET patrol_sim_devices)
+  target_sources(patrolctl PRIVATE sim_commands.cpp)
+  target_link_libraries(patrolctl PRIVATE patrol_sim_devices patrol_hardware opencv_imgcodecs)
+else()
+  target_sources(patrolctl PRIVATE sim_unavailable.cpp)
+endif()
+# GCC 12 reports a "potential null pointer dereference" inside Boost.Program_options'
+# typed_value<std::string>::notify (libstdc++ basic_string inlined at -O2), a false
+# positive in third-party code that no change of ours avoids; only this tool is exempt.
+# (Source-file options come after the target's, so they win over patrol_warnings.)
+get_target_property(patrolctl_sources patrolctl SOURCES)
+set_source_files_properties(${patrolctl_sources} PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)

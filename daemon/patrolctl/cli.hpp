@@ -1,0 +1,57 @@
+#pragma once
+
+#include <boost/program_options.hpp>
+#include <chrono>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace patrol::cli {
+
+/// Bad command-line arguments: main prints the message with the command's usage and
+/// exits with code 2.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Parses `args` against `options`, failing with UsageError on unknown options, missing
+/// required ones or bad values. `--help` prints the options and returns false.
+bool parse(const std::vector<std::string>& args,
+           const boost::program_options::options_description& options,
+           boost::program_options::variables_map& vm, std::string_view usage);
+
+/// The string option `name`, or `fallback` when it was not given. (String options are
+/// read this way, not through po::value(&s): GCC 12 warns inside Boost on the latter.)
+std::string option(const boost::program_options::variables_map& vm, const char* name,
+                   const std::string& fallback = {});
+
+/// "a,b,c" as numbers; UsageError naming `option` unless there are exactly `n`.
+std::vector<double> parse_numbers(const std::string& text, std::size_t n, std::string_view option);
+
+/// A one-line progress display, drawn only when stdout is a terminal (so logs and pipes
+/// stay clean).
+class Progress {
+ public:
+  Progress(std::string label, int total);
+  ~Progress();
+  Progress(const Progress&) = delete;
+  Progress& operator=(const Progress&) = delete;
+  void update(int done, std::string_view detail = {});
+
+ private:
+  std::string label_;
+  int total_;
+  bool tty_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+/// Subcommands: each takes the arguments after "<group> <command>" and returns the exit code.
+int sim_record(const std::vector<std::string>& args);
+int sim_render(const std::vector<std::string>& args);
+int scan_colourise(const std::vector<std::string>& args);
+int dataset_import_rgbd(const std::vector<std::string>& args);
+int dataset_check(const std::vector<std::string>& args);
+
+}  // namespace patrol::cli

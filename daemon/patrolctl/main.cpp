@@ -1,0 +1,60 @@
+// patrolctl: the command-line tool for datasets, the simulator and scans.
+#include <iostream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "daemon/patrolctl/cli.hpp"
+
+namespace {
+
+using Command = int (*)(const std::vector<std::string>&);
+
+struct Entry {
+  Command run;
+  const char* help;
+};
+
+const std::map<std::string, Entry>& commands() {
+  using namespace patrol::cli;
+  static const std::map<std::string, Entry> table = {
+      {"sim record", {sim_record, "record a route of a simulated scene as a dataset"}},
+      {"sim render", {sim_render, "render one camera image of a simulated scene"}},
+      {"scan colourise", {scan_colourise, "write the coloured cloud of one scan as PLY"}},
+      {"dataset import-rgbd", {dataset_import_rgbd, "import a folder of RGB-D frames"}},
+      {"dataset check", {dataset_check, "read and validate every scan of a dataset"}},
+  };
+  return table;
+}
+
+void print_commands(std::ostream& out) {
+  out << "usage: patrolctl <group> <command> [options]   (--help after a command for its "
+         "options)\ncommands:\n";
+  for (const auto& [name, e] : commands()) out << "  " << name << "\t" << e.help << "\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::vector<std::string> args(argv + 1, argv + argc);
+  if (args.empty() || args[0] == "--help" || args[0] == "-h") {
+    print_commands(args.empty() ? std::cerr : std::cout);
+    return args.empty() ? 2 : 0;
+  }
+  const std::string name = args.size() >= 2 ? args[0] + " " + args[1] : args[0];
+  const auto it = commands().find(name);
+  if (it == commands().end()) {
+    std::cerr << "patrolctl: unknown command '" << name << "'\n";
+    print_commands(std::cerr);
+    return 2;
+  }
+  try {
+    return it->second.run({args.begin() + 2, args.end()});
+  } catch (const patrol::cli::UsageError& e) {
+    std::cerr << "patrolctl " << name << ": " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "patrolctl " << name << ": error: " << e.what() << "\n";
+    return 1;
+  }
+}
