@@ -9,4 +9,5 @@ target_sources(patrol_hardware PRIVATE
 add_subdirectory(dataset)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)
   add_subdirectory(sim)
+  add_subdirectory(sim/devices)
 endif()
