@@ -25,6 +25,7 @@ find_package(Threads REQUIRED)
 include(cmake/PatrolWarnings.cmake)
 
 add_subdirectory(core)
+add_subdirectory(hardware)
 
 if(PATROL_BUILD_TESTS)
   enable_testing()

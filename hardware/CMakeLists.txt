@@ -1,0 +1,2 @@
+# hardware/: device interfaces and drivers; sim/ is the simulated world (the default hardware).
+add_subdirectory(sim)

@@ -1,0 +1,3 @@
+patrol_unit_test(test_sim_geometry sim/geometry_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_sim_scene sim/scene_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_sim_world sim/world_test.cpp LIBS patrol_sim)
