@@ -1,3 +1,4 @@
+# hardware/: device interfaces and drivers; sim/ is the simulated world (the default hardware).
 # patrol_hardware: device interfaces, the clock abstraction and the acquisition routine
 # that drives them (DESIGN.md section 1: hardware -> core).
 add_library(patrol_hardware)
@@ -7,7 +8,5 @@ target_sources(patrol_hardware PRIVATE
   devices/clock.cpp devices/device_error.cpp acquisition/stop_acquisition.cpp)
 
 add_subdirectory(dataset)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)
-  add_subdirectory(sim)
-  add_subdirectory(sim/devices)
-endif()
+add_subdirectory(sim)
+add_subdirectory(sim/devices)

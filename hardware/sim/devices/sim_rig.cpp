@@ -51,8 +51,7 @@ void SimRig::teleport(const Transform& T_world_robot) {
     const OdometryModel& m = params_.odometry;
     const double ex = n(rng) * m.translation_sigma_per_m * dist;
     const double ey = n(rng) * m.translation_sigma_per_m * dist;
-    const double eyaw =
-        n(rng) * (m.yaw_sigma_per_rad * std::abs(dyaw) + m.yaw_sigma_per_m * dist);
+    const double eyaw = n(rng) * (m.yaw_sigma_per_rad * std::abs(dyaw) + m.yaw_sigma_per_m * dist);
     T_odom_robot_ = T_odom_robot_ * planar_pose(dx + ex, dy + ey, dyaw + eyaw);
   }
   T_world_robot_ = T_world_robot;
@@ -64,7 +63,7 @@ void SimRig::teleport(const Transform& T_world_robot) {
 LaserScannerInfo SimLaser::info() const {
   const LaserModel& m = rig_.params_.laser;
   return {"simulated SICK LMS 200", m.first_angle_deg(), m.step_deg, m.beams(),
-          m.line_rate_hz(), m.max_range_m};
+          m.line_rate_hz(),         m.max_range_m};
 }
 
 void SimLaser::start() {
@@ -114,7 +113,8 @@ LaserLine SimLaser::measure(double t_s, std::uint64_t line_index) const {
   for (int i = 0; i < n; ++i) {
     const auto k = static_cast<std::size_t>(i);
     const double a = rad(line.angle_deg(k));
-    const Eigen::Vector3d dir = T_world_laser.linear() * Eigen::Vector3d(std::cos(a), std::sin(a), 0);
+    const Eigen::Vector3d dir =
+        T_world_laser.linear() * Eigen::Vector3d(std::cos(a), std::sin(a), 0);
     const double eps = noise(rng);  // drawn for every beam, so beams keep their streams
     // Camera-kind rays stop on windows: glass sends the beam away, so no return there.
     const auto hit = rig_.world_.cast(origin, dir, m.max_range_m + 1.0, RayKind::camera);

@@ -24,9 +24,9 @@ struct LaserModel {
   /// resolutions interlace 2 (0.5 deg) or 4 (0.25 deg) turns, so a line at 0.25 deg
   /// takes 4/75 s (the real device's behaviour).
   double mirror_hz = 75.0;
-  double max_range_m = 8.0;      ///< mm mode (8.191 m code range, 8 m specified)
-  double range_sigma_m = 0.01;   ///< range noise, standard deviation (datasheet: ~1 cm)
-  double min_range_m = 0.0;      ///< no return closer than this
+  double max_range_m = 8.0;     ///< mm mode (8.191 m code range, 8 m specified)
+  double range_sigma_m = 0.01;  ///< range noise, standard deviation (datasheet: ~1 cm)
+  double min_range_m = 0.0;     ///< no return closer than this
 
   int beams() const;
   double line_rate_hz() const;
