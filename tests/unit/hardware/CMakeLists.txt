@@ -6,3 +6,7 @@ patrol_unit_test(test_lms200_emulator emulators/lms200_emulator_test.cpp LIBS pa
 patrol_unit_test(test_ptu_emulator emulators/ptu_emulator_test.cpp LIBS patrol_emulators)
 patrol_unit_test(test_libserial_pty emulators/libserial_pty_test.cpp
   LIBS patrol_emulators PkgConfig::LIBSERIAL)
+patrol_unit_test(test_dataset dataset/dataset_test.cpp LIBS patrol_dataset opencv_imgcodecs)
+patrol_unit_test(test_sim_geometry sim/geometry_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_sim_scene sim/scene_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_sim_world sim/world_test.cpp LIBS patrol_sim)
