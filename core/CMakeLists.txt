@@ -10,3 +10,6 @@ target_link_libraries(patrol_core
 add_subdirectory(camera)
 add_subdirectory(cloud)
 add_subdirectory(colour)
+add_subdirectory(depth)
+add_subdirectory(features)
+add_subdirectory(registration)

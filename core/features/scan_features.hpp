@@ -1,0 +1,80 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <opencv2/core/mat.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "core/depth/depth_interpolation.hpp"
+#include "core/scan/scan.hpp"
+
+namespace patrol {
+
+/// What is wrong with a scan handed to feature extraction or registration.
+enum class ScanInputProblem {
+  kNoImages,          ///< the scan has no image: no visual features, no registration
+  kNoPoints,          ///< the scan has no laser (or depth) points
+  kBadImageType,      ///< an image is not 8-bit BGR (CV_8UC3), or a depth is not CV_32F
+  kImageSizeMismatch  ///< an image or depth does not have its camera's width x height
+};
+
+/// A scan that cannot be processed, with the problem named (a device or user error).
+class InvalidScanError : public std::invalid_argument {
+ public:
+  InvalidScanError(ScanInputProblem problem, const std::string& what)
+      : std::invalid_argument(what), problem_(problem) {}
+  ScanInputProblem problem() const { return problem_; }
+
+ private:
+  ScanInputProblem problem_;
+};
+
+/// Throws InvalidScanError unless `scan` has points and well-formed images.
+void validate_scan(const Scan& scan);
+
+struct FeatureParams {
+  // SIFT (Lowe), OpenCV's defaults, which are Lowe's.
+  int max_features_per_image = 0;    ///< 0 = all keypoints SIFT finds
+  int octave_layers = 3;             ///< scales per octave
+  double contrast_threshold = 0.04;  ///< DoG contrast threshold (image units 0..1)
+  double edge_threshold = 10.0;      ///< principal curvature ratio
+  double sigma = 1.6;                ///< base Gaussian blur, pixels
+  /// Depth at keypoints of laser scans (Sec. III-C): PLIC by default.
+  DepthInterpolationParams depth;
+  /// RGB-D: a keypoint whose 3x3 depth neighbourhood spans more than this is on an
+  /// occlusion edge, where the depth is foreground or background by chance; it keeps no
+  /// 3D position. Metres.
+  double rgbd_max_depth_spread_m = 0.05;
+  /// Projected laser points nearer than this to the camera are ignored. Metres.
+  double min_depth_m = 0.05;
+};
+
+/// The visual features of one scan, pooled over its images (Sec. III-A/B): one row of
+/// `descriptors` per keypoint, and per keypoint its image, pixel and (if it has laser
+/// support) its 3D position in the robot frame.
+struct ScanFeatures {
+  std::string scan_id;
+  cv::Mat descriptors;                     ///< CV_32F, n x 128 (SIFT)
+  std::vector<Eigen::Vector2f> pixels;     ///< keypoint position in its image, pixels
+  std::vector<std::uint16_t> image_index;  ///< index into Scan::images
+  std::vector<Eigen::Vector3f> positions;  ///< robot frame, metres; valid if has_position
+  std::vector<std::uint8_t> has_position;  ///< 1 where the keypoint has a 3D position
+
+  std::size_t size() const { return pixels.size(); }
+  std::size_t count_with_position() const;
+};
+
+/// SIFT on every image of `scan`, each keypoint given a 3D position in the robot frame:
+/// from the depth image for RGB-D images, else by interpolating the scan's points
+/// projected into the image (params.depth.method, PLIC by default). Throws
+/// InvalidScanError for a malformed scan.
+ScanFeatures extract_features(const Scan& scan, const FeatureParams& params = {});
+
+/// The scan's points projected into `image` as range pixels (camera-frame depth); points
+/// behind the camera or outside the image are dropped.
+std::vector<RangePixel> project_points(const PointCloud& points_robot, const ScanImage& image,
+                                       double min_depth_m = 0.05);
+
+}  // namespace patrol
