@@ -48,7 +48,8 @@ Rgb normalise_illumination(Rgb c, const IlluminationParams& params) {
 
 void normalise_illumination(PointCloud& cloud, const IlluminationParams& params) {
   for (std::size_t i = 0; i < cloud.colours.size(); ++i) {
-    if (cloud.colour_valid[i] != 0) cloud.colours[i] = normalise_illumination(cloud.colours[i], params);
+    if (cloud.colour_valid[i] != 0)
+      cloud.colours[i] = normalise_illumination(cloud.colours[i], params);
   }
 }
 

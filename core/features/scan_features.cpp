@@ -61,28 +61,26 @@ std::vector<RangePixel> project_points(const PointCloud& points_robot, const Sca
 
 namespace {
 
-/// The RGB-D depth at a keypoint: the pixel's reading, unless it is missing or the 3x3
-/// neighbourhood straddles an occlusion edge.
+/// The RGB-D depth at a keypoint: the median of the nearest surface's readings in the
+/// window around it (FeatureParams::rgbd_*), or nullopt when the window has none.
 std::optional<double> rgbd_depth(const cv::Mat& depth_m, const cv::Point2f& pt,
-                                 double max_spread_m) {
+                                 const FeatureParams& params) {
   const int x = static_cast<int>(std::lround(pt.x));
   const int y = static_cast<int>(std::lround(pt.y));
-  if (x < 0 || y < 0 || x >= depth_m.cols || y >= depth_m.rows) return std::nullopt;
-  const float d = depth_m.at<float>(y, x);
-  if (!(d > 0.0F)) return std::nullopt;
-  float lo = d, hi = d;
-  for (int dy = -1; dy <= 1; ++dy) {
-    for (int dx = -1; dx <= 1; ++dx) {
-      const int xx = std::clamp(x + dx, 0, depth_m.cols - 1);
-      const int yy = std::clamp(y + dy, 0, depth_m.rows - 1);
-      const float v = depth_m.at<float>(yy, xx);
-      if (!(v > 0.0F)) return std::nullopt;  // a hole next to it: an edge or a shadow
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
+  const int r = params.rgbd_window_radius_px;
+  std::vector<float> v;
+  for (int yy = std::max(0, y - r); yy <= std::min(depth_m.rows - 1, y + r); ++yy) {
+    for (int xx = std::max(0, x - r); xx <= std::min(depth_m.cols - 1, x + r); ++xx) {
+      const float d = depth_m.at<float>(yy, xx);
+      if (d > 0.0F) v.push_back(d);
     }
   }
-  if (double{hi - lo} > max_spread_m) return std::nullopt;
-  return double{d};
+  if (v.empty()) return std::nullopt;
+  const float lo = *std::min_element(v.begin(), v.end());
+  const auto limit = static_cast<float>(double{lo} * (1.0 + params.rgbd_surface_tolerance));
+  std::erase_if(v, [&](float d) { return d > limit; });
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return double{v[v.size() / 2]};
 }
 
 }  // namespace
@@ -115,7 +113,7 @@ ScanFeatures extract_features(const Scan& scan, const FeatureParams& params) {
       if (interp) {
         z = interp->depth_at({kp.pt.x, kp.pt.y});
       } else {
-        z = rgbd_depth(im.depth_m, kp.pt, params.rgbd_max_depth_spread_m);
+        z = rgbd_depth(im.depth_m, kp.pt, params);
       }
       out.pixels.emplace_back(kp.pt.x, kp.pt.y);
       out.image_index.push_back(static_cast<std::uint16_t>(k));

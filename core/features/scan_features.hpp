@@ -43,10 +43,13 @@ struct FeatureParams {
   double sigma = 1.6;                ///< base Gaussian blur, pixels
   /// Depth at keypoints of laser scans (Sec. III-C): PLIC by default.
   DepthInterpolationParams depth;
-  /// RGB-D: a keypoint whose 3x3 depth neighbourhood spans more than this is on an
-  /// occlusion edge, where the depth is foreground or background by chance; it keeps no
-  /// 3D position. Metres.
-  double rgbd_max_depth_spread_m = 0.05;
+  /// RGB-D: a keypoint's depth is read in a (2r+1)^2 window, since SIFT keypoints sit on
+  /// corners and edges, where depth cameras often have holes. Pixels.
+  int rgbd_window_radius_px = 2;
+  /// RGB-D: of the window's readings only the nearest surface counts (depths within this
+  /// fraction of the window's minimum, ~3x a Kinect's relative noise): at an occlusion
+  /// edge a corner belongs to the foreground outline. Its median is the keypoint depth.
+  double rgbd_surface_tolerance = 0.03;
   /// Projected laser points nearer than this to the camera are ignored. Metres.
   double min_depth_m = 0.05;
 };

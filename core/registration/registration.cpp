@@ -1,8 +1,10 @@
 #include "core/registration/registration.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <sstream>
 #include <unordered_map>
 
@@ -26,6 +28,8 @@ std::string_view to_string(RegistrationFailure reason) {
       return "low_inlier_fraction";
     case RegistrationFailure::kHighResidual:
       return "high_residual";
+    case RegistrationFailure::kUncertainPose:
+      return "uncertain_pose";
     case RegistrationFailure::kDegenerateGeometry:
       return "degenerate_geometry";
     case RegistrationFailure::kLowOverlap:
@@ -174,6 +178,30 @@ RegistrationResult register_pair(const ScanFeatures& current, const PointCloud& 
     cov /= static_cast<double>(inl.size());
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
     e.inlier_spread_m = std::sqrt(std::max(0.0, es.eigenvalues()(1)));  // ascending order
+    // First-order pose covariance: residual r_i = dt + dtheta x (q_i - mean), per-axis noise
+    // rmse^2 / 3; information H = sum J_i^T J_i, covariance sigma^2 H^-1.
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    for (const auto& p : inl) {
+      Eigen::Matrix<double, 3, 6> J;
+      const Eigen::Vector3d d = p - mean;
+      J.leftCols<3>().setIdentity();
+      J.rightCols<3>() << 0, d.z(), -d.y(), -d.z(), 0, d.x(), d.y(), -d.x(), 0;
+      H += J.transpose() * J;
+    }
+    const double sigma2 = std::max(e.inlier_rmse_m * e.inlier_rmse_m / 3.0, 1e-8);
+    const Eigen::FullPivLU<Eigen::Matrix<double, 6, 6>> lu(H);
+    if (lu.isInvertible()) {
+      const Eigen::Matrix<double, 6, 6> pose_cov = sigma2 * lu.inverse();
+      // The current origin o moves by dt + dtheta x (o - mean).
+      const Eigen::Vector3d o = r.T_ref_current.translation() - mean;
+      Eigen::Matrix<double, 3, 6> A;
+      A.leftCols<3>().setIdentity();
+      A.rightCols<3>() << 0, o.z(), -o.y(), -o.z(), 0, o.x(), o.y(), -o.x(), 0;
+      e.translation_std_m = std::sqrt((A * pose_cov * A.transpose()).trace());
+      e.rotation_std_deg = std::sqrt(pose_cov.bottomRightCorner<3, 3>().trace()) * 180.0 / M_PI;
+    } else {
+      e.translation_std_m = e.rotation_std_deg = std::numeric_limits<double>::infinity();
+    }
   }
   e.overlap = cloud_overlap(current_points, reference.points, r.T_ref_current,
                             params.overlap_distance_m, params.overlap_max_points);
@@ -195,6 +223,12 @@ RegistrationResult register_pair(const ScanFeatures& current, const PointCloud& 
     why << "inliers spread " << e.inlier_spread_m << " m across, " << params.min_inlier_spread_m
         << " needed";
     fail(r, RegistrationFailure::kDegenerateGeometry, why.str());
+  } else if (e.translation_std_m > params.max_translation_std_m ||
+             e.rotation_std_deg > params.max_rotation_std_deg) {
+    why << "predicted pose uncertainty " << e.translation_std_m << " m, " << e.rotation_std_deg
+        << " deg (max " << params.max_translation_std_m << " m, " << params.max_rotation_std_deg
+        << " deg)";
+    fail(r, RegistrationFailure::kUncertainPose, why.str());
   } else if (e.overlap < params.min_overlap) {
     why << "overlap " << e.overlap << " below " << params.min_overlap;
     fail(r, RegistrationFailure::kLowOverlap, why.str());

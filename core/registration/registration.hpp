@@ -32,6 +32,7 @@ enum class RegistrationFailure {
   kLowInlierFraction,      ///< inliers / correspondences below min_inlier_fraction
   kHighResidual,           ///< inlier RMSE above max_inlier_rmse_m
   kDegenerateGeometry,     ///< inliers (nearly) on a line: rotation not determined
+  kUncertainPose,          ///< the inliers' geometry and residual leave the pose uncertain
   kLowOverlap,             ///< aligned clouds overlap less than min_overlap
 };
 std::string_view to_string(RegistrationFailure reason);
@@ -50,6 +51,12 @@ struct RegistrationParams {
   double min_inlier_fraction = 0.2;  ///< inliers / correspondences with 3D
   double max_inlier_rmse_m = 0.04;   ///< RMSE of the inliers, metres
   double min_inlier_spread_m = 0.1;  ///< 2nd principal std of the inliers, metres
+  /// Predicted 1-sigma pose uncertainty (from the inliers' positions and RMSE, first-order
+  /// least squares) above which the pose is not trusted: a few inliers on a small, far
+  /// patch fit well yet leave rotation and translation coupled and loose. 3 sigma of these
+  /// is about the 10 cm / 1.5 deg the issue allows at worst.
+  double max_translation_std_m = 0.03;  ///< at the current scan's origin, metres
+  double max_rotation_std_deg = 0.5;    ///< degrees
   /// Overlap: fraction of the current scan's points that, aligned, lie within
   /// overlap_distance_m of a reference point (a check by the whole clouds, which the
   /// features alone do not give).
@@ -66,6 +73,8 @@ struct RegistrationEvidence {
   std::size_t inliers = 0;          ///< correspondences within inlier_threshold_m
   double inlier_rmse_m = 0.0;       ///< RMSE of the inliers under the result
   double inlier_spread_m = 0.0;     ///< 2nd principal standard deviation of the inliers
+  double translation_std_m = 0.0;   ///< predicted 1-sigma error of the current origin, m
+  double rotation_std_deg = 0.0;    ///< predicted 1-sigma rotation error, degrees
   double overlap = 0.0;             ///< see RegistrationParams::overlap_distance_m
   int ransac_iterations = 0;
   int svd_iterations = 0;

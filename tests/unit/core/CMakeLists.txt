@@ -4,3 +4,5 @@ patrol_unit_test(test_pinhole_camera camera/pinhole_camera_test.cpp LIBS patrol_
 patrol_unit_test(test_depth_interpolation depth/depth_interpolation_test.cpp LIBS patrol_core)
 patrol_unit_test(test_rigid_fit registration/rigid_fit_test.cpp LIBS patrol_core)
 patrol_unit_test(test_matching registration/matching_test.cpp LIBS patrol_core)
+patrol_unit_test(test_living_room_registration registration/living_room_registration_test.cpp
+  LIBS patrol_core opencv_imgcodecs)

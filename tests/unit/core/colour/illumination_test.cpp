@@ -20,8 +20,8 @@ Rgb scaled(Rgb c, double k) {
 double luma(Rgb c) { return (0.299 * c.r + 0.587 * c.g + 0.114 * c.b) / 255.0; }
 
 TEST(Illumination, GreyBecomesMidGreyInBothModes) {
-  for (auto mode : {IlluminationNormalisation::kPaperConstantY,
-                    IlluminationNormalisation::kChromaticity}) {
+  for (auto mode :
+       {IlluminationNormalisation::kPaperConstantY, IlluminationNormalisation::kChromaticity}) {
     const Rgb n = normalise_illumination(Rgb{30, 30, 30}, {mode});
     EXPECT_EQ(n, (Rgb{128, 128, 128}));
   }
@@ -57,8 +57,7 @@ TEST(Illumination, DifferentHueOfSameBrightnessStaysDifferent) {
   const Rgb red{180, 60, 60};
   const Rgb green{60, 121, 60};  // about the same luma as red
   ASSERT_NEAR(luma(red), luma(green), 0.02);
-  EXPECT_GE(max_channel_difference(normalise_illumination(red), normalise_illumination(green)),
-            60);
+  EXPECT_GE(max_channel_difference(normalise_illumination(red), normalise_illumination(green)), 60);
 }
 
 TEST(Illumination, BlackHasNoChroma) {
