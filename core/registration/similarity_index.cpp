@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cassert>
-#include <cstdlib>
 #include <opencv2/core.hpp>
 #include <opencv2/flann.hpp>
 
@@ -23,11 +22,14 @@ SimilarityIndex::SimilarityIndex(std::span<const cv::Mat> descriptors, Similarit
   }
   if (blocks.empty()) return;
   cv::vconcat(blocks, all_);
-  // FLANN draws its tree randomisation from std::rand: seeding it right before the build
-  // makes the index (and every shortlist) a function of the inputs and params.seed.
-  std::srand(params_.seed);
+  // FLANN draws its tree randomisation from this thread's cv::theRNG(): seeding it for the
+  // build makes the index (and every shortlist) a function of the inputs and params.seed;
+  // the caller's generator state is restored afterwards.
+  const cv::RNG saved = cv::theRNG();
+  cv::theRNG() = cv::RNG(params_.seed);
   index_ = std::make_unique<cv::flann::Index>(all_, cv::flann::KDTreeIndexParams(params_.kd_trees),
                                               cvflann::FLANN_DIST_L2);
+  cv::theRNG() = saved;
 }
 
 SimilarityIndex::~SimilarityIndex() = default;

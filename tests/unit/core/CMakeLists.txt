@@ -6,3 +6,7 @@ patrol_unit_test(test_rigid_fit registration/rigid_fit_test.cpp LIBS patrol_core
 patrol_unit_test(test_matching registration/matching_test.cpp LIBS patrol_core)
 patrol_unit_test(test_living_room_registration registration/living_room_registration_test.cpp
   LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_living_room_depth depth/living_room_depth_test.cpp
+  LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_registration registration/registration_test.cpp
+  LIBS patrol_core opencv_imgcodecs)
