@@ -4,3 +4,6 @@ target_link_libraries(bench_registration PRIVATE patrol_core opencv_imgcodecs be
   patrol_warnings)
 target_compile_definitions(bench_registration PRIVATE
   PATROL_TESTDATA_DIR="${PROJECT_SOURCE_DIR}/../shared/testdata")
+
+add_executable(bench_storage bench_storage.cpp)
+target_link_libraries(bench_storage PRIVATE patrol_storage benchmark::benchmark patrol_warnings)

@@ -4,8 +4,11 @@ add_library(patrol_storage
   alarm_repository.cpp
   audit_log.cpp
   database.cpp
+  detection_repository.cpp
   event_log.cpp
   migrations.cpp
+  model_repository.cpp
+  scan_repository.cpp
   token_repository.cpp
   webhook_repository.cpp
 )

@@ -148,16 +148,19 @@ std::vector<std::string> Database::integrity_problems() {
                          fk.getColumn(1).getString() + " points at a missing " +
                          fk.getColumn(2).getString() + " row");
     }
-    // The R*Tree cannot hold a foreign key: check both directions by hand.
+    // The R*Tree cannot hold a foreign key: check it by hand. Every NDT tile has bounds
+    // except one header tile per model (model_repository.cpp), and a ready model has one.
     SQLite::Statement orphans(db,
-                              "SELECT 'tile bounds without tile', id FROM model_tile_bounds "
-                              "WHERE id NOT IN (SELECT id FROM model_tiles) "
-                              "UNION ALL SELECT 'tile without bounds', id FROM model_tiles "
-                              "WHERE id NOT IN (SELECT id FROM model_tile_bounds)");
-    while (orphans.executeStep()) {
-      problems.push_back(orphans.getColumn(0).getString() + ": id " +
-                         orphans.getColumn(1).getString());
-    }
+                              "SELECT 'tile bounds without a tile: id ' || id FROM "
+                              "model_tile_bounds WHERE id NOT IN (SELECT id FROM model_tiles) "
+                              "UNION ALL SELECT 'model ' || model_id || ' has ' || count(*) || "
+                              "' NDT tiles without bounds, expected 1' FROM model_tiles t WHERE "
+                              "kind = 'ndt' AND t.id NOT IN (SELECT id FROM model_tile_bounds) "
+                              "GROUP BY model_id HAVING count(*) != 1 "
+                              "UNION ALL SELECT 'model ' || id || ' is ready but has no NDT' "
+                              "FROM models m WHERE status = 'ready' AND NOT EXISTS (SELECT 1 "
+                              "FROM model_tiles t WHERE t.model_id = m.id AND kind = 'ndt')");
+    while (orphans.executeStep()) problems.push_back(orphans.getColumn(0).getString());
     return problems;
   });
 }

@@ -4,7 +4,9 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
+#include <vector>
 
 namespace patrol::storage {
 
@@ -16,6 +18,18 @@ void bind_optional(SQLite::Statement& q, int index, const std::optional<T>& valu
   } else {
     q.bind(index);
   }
+}
+
+/// Binds bytes as a BLOB; an empty span is an empty BLOB, not NULL (SQLite binds NULL
+/// for a null pointer, which a NOT NULL column would refuse).
+inline void bind_blob(SQLite::Statement& q, int index, std::span<const std::uint8_t> bytes) {
+  static constexpr std::uint8_t kNone = 0;
+  q.bind(index, bytes.empty() ? &kNone : bytes.data(), static_cast<int>(bytes.size()));
+}
+
+inline std::vector<std::uint8_t> blob_of(const SQLite::Column& c) {
+  const auto* data = static_cast<const std::uint8_t*>(c.getBlob());
+  return {data, data + c.getBytes()};
 }
 
 inline std::optional<std::int64_t> optional_int64(const SQLite::Column& c) {

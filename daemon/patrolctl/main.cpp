@@ -23,6 +23,9 @@ const std::map<std::string, Entry>& commands() {
       {"scan colourise", {scan_colourise, "write the coloured cloud of one scan as PLY"}},
       {"dataset import-rgbd", {dataset_import_rgbd, "import a folder of RGB-D frames"}},
       {"dataset check", {dataset_check, "read and validate every scan of a dataset"}},
+      {"db info", {db_info, "schema version, size and row counts of a database"}},
+      {"db check", {db_check, "integrity and consistency checks; exit 1 on any problem"}},
+      {"db backup", {db_backup, "a consistent copy of a database while patrold runs"}},
   };
   return table;
 }

@@ -1,6 +1,8 @@
 patrol_unit_test(test_database database_test.cpp LIBS patrol_storage)
 patrol_unit_test(test_alarm_repository alarm_repository_test.cpp LIBS patrol_storage)
 patrol_unit_test(test_webhook_repository webhook_repository_test.cpp LIBS patrol_storage)
+patrol_unit_test(test_model_repository model_repository_test.cpp LIBS patrol_storage)
+patrol_unit_test(test_detection_repository detection_repository_test.cpp LIBS patrol_storage)
 patrol_unit_test(test_token_repository token_repository_test.cpp LIBS patrol_storage)
 add_executable(storage_crash_writer crash_writer.cpp)
 target_link_libraries(storage_crash_writer PRIVATE patrol_storage patrol_warnings)

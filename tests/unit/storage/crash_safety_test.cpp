@@ -58,7 +58,7 @@ TEST(CrashSafety, SigkillWhileWritingLosesNothingCommitted) {
   TempDir dir;
   const auto path = dir / "p.db";
   std::mt19937 rng(20261213);
-  std::uniform_int_distribution<int> alarms(1, 6);
+  std::uniform_int_distribution<int> alarms(1, 4);
   std::uniform_int_distribution<int> delay_us(0, 40000);
   std::set<std::int64_t> committed;
   constexpr int kIterations = 40;

@@ -135,6 +135,45 @@ TEST(Database, ReadOnlyDirectoryGivesAClearError) {
   EXPECT_TRUE(kind == StorageErrorKind::kCannotOpen || kind == StorageErrorKind::kReadOnly);
 }
 
+// A full disk, as SQLite sees it: PRAGMA max_page_count makes the writer's connection
+// fail with SQLITE_FULL exactly as a full file system would, without needing one.
+TEST(Database, DiskFullIsAClearErrorAndLeavesNoPartialRows) {
+  TempDir dir;
+  Database db(dir / "p.db");
+  const int limit = db.write([](SQLite::Database& c) {
+    const int pages = c.execAndGet("PRAGMA page_count").getInt();
+    c.exec("PRAGMA max_page_count = " + std::to_string(pages + 8));
+    return pages + 8;
+  });
+  ASSERT_GT(limit, 8);
+  const std::string big(256 * 1024, 'x');  // 64 pages of 4 KiB: cannot fit in 8
+  try {
+    db.write([&](SQLite::Database& c) {
+      c.exec("INSERT INTO audit_log(at, actor, action, target) VALUES (1, 'a', 'b', 'c')");
+      SQLite::Statement q(c,
+                          "INSERT INTO scans(kind, created_at, odometry_json, raw) "
+                          "VALUES ('laser', 0, '{}', ?)");
+      q.bind(1, big.data(), static_cast<int>(big.size()));
+      q.exec();
+    });
+    FAIL() << "a 256 KiB row fitted into 8 free pages";
+  } catch (const StorageError& e) {
+    EXPECT_EQ(e.kind(), StorageErrorKind::kDiskFull) << e.what();
+    EXPECT_NE(std::string(e.what()).find("p.db"), std::string::npos) << e.what();
+  }
+  const int rows = db.read([](SQLite::Database& c) {
+    return c.execAndGet("SELECT (SELECT COUNT(*) FROM audit_log) + (SELECT COUNT(*) FROM scans)")
+        .getInt();
+  });
+  EXPECT_EQ(rows, 0);
+  // Space back: the same connection writes again.
+  db.write([](SQLite::Database& c) { c.exec("PRAGMA max_page_count = 1073741823"); });
+  db.write([](SQLite::Database& c) {
+    c.exec("INSERT INTO audit_log(at, actor, action, target) VALUES (1, 'a', 'b', 'c')");
+  });
+  EXPECT_TRUE(db.integrity_problems().empty());
+}
+
 TEST(Database, FailedWorkRollsBackEverything) {
   TempDir dir;
   Database db(dir / "p.db");
