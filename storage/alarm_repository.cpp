@@ -183,13 +183,9 @@ Page<Alarm> AlarmRepository::list(std::optional<AlarmState> state, int limit,
     }
     q.bind(3, cursor.value_or(std::numeric_limits<std::int64_t>::max()));
     q.bind(4, limit + 1);  // one more tells whether there is a next page
-    Page<Alarm> page;
-    while (q.executeStep()) page.items.push_back(read_alarm(q));
-    if (static_cast<int>(page.items.size()) > limit) {
-      page.items.pop_back();
-      page.next_cursor = page.items.back().id;
-    }
-    return page;
+    std::vector<Alarm> rows;
+    while (q.executeStep()) rows.push_back(read_alarm(q));
+    return make_page(std::move(rows), limit);
   });
 }
 

@@ -8,6 +8,7 @@
 
 #include "storage/database.hpp"
 #include "storage/event_log.hpp"
+#include "storage/page.hpp"
 
 namespace patrol::storage {
 
@@ -36,13 +37,6 @@ struct RaiseResult {
   Alarm alarm;                 ///< the new alarm, or the open one it duplicates
   bool raised = false;         ///< false when an open alarm of that kind already covers the place
   std::optional<Event> event;  ///< the alarm.raised event, when raised
-};
-
-/// A page of a list, newest first; pass `next_cursor` back to get the following page.
-template <typename T>
-struct Page {
-  std::vector<T> items;
-  std::optional<std::int64_t> next_cursor;
 };
 
 class AlarmRepository {

@@ -1,11 +1,11 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include "storage/alarm_repository.hpp"
 #include "storage/database.hpp"
 
 namespace patrol::storage {

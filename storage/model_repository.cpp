@@ -175,13 +175,9 @@ Page<ModelRecord> ModelRepository::list(int limit, std::optional<std::int64_t> c
                                " FROM models WHERE id < ? ORDER BY id DESC LIMIT ?");
     q.bind(1, cursor.value_or(std::numeric_limits<std::int64_t>::max()));
     q.bind(2, limit + 1);
-    Page<ModelRecord> page;
-    while (q.executeStep()) page.items.push_back(read_model(q));
-    if (static_cast<int>(page.items.size()) > limit) {
-      page.items.pop_back();
-      page.next_cursor = page.items.back().id;
-    }
-    return page;
+    std::vector<ModelRecord> rows;
+    while (q.executeStep()) rows.push_back(read_model(q));
+    return make_page(std::move(rows), limit);
   });
 }
 

@@ -3,14 +3,15 @@
 #include <Eigen/Geometry>
 #include <cstddef>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <span>
 #include <string>
 #include <vector>
 
 #include "core/ndt/colour_ndt.hpp"
-#include "storage/alarm_repository.hpp"
 #include "storage/database.hpp"
+#include "storage/page.hpp"
 
 namespace patrol::storage {
 

@@ -12,7 +12,7 @@ namespace {
 // `--db FILE` of an existing database: patrolctl never creates one by accident (a typo
 // in the path would otherwise report an empty, healthy database).
 std::filesystem::path existing_db(const po::variables_map& vm) {
-  const std::filesystem::path path = option(vm, "db");
+  std::filesystem::path path = option(vm, "db");
   if (!std::filesystem::exists(path)) throw UsageError("--db: no file '" + path.string() + "'");
   return path;
 }
