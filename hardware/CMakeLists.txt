@@ -1,4 +1,5 @@
-# hardware/: device interfaces and drivers; sim/ is the simulated world (the default hardware).
+# hardware/: device interfaces, drivers and emulators; sim/ is the simulated world (the
+# default hardware). One sub-folder per device family.
 # patrol_hardware: device interfaces, the clock abstraction and the acquisition routine
 # that drives them (DESIGN.md section 1: hardware -> core).
 add_library(patrol_hardware)
@@ -10,3 +11,6 @@ target_sources(patrol_hardware PRIVATE
 add_subdirectory(dataset)
 add_subdirectory(sim)
 add_subdirectory(sim/devices)
+add_subdirectory(sick)
+add_subdirectory(ptu)
+add_subdirectory(emulators)

@@ -1,2 +1,4 @@
 add_subdirectory(core)
 add_subdirectory(hardware)
+add_subdirectory(storage)
+add_subdirectory(daemon)
