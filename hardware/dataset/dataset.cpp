@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
+#include <stdexcept>
 
 #include "hardware/dataset/sweep_file.hpp"
 
@@ -218,6 +219,38 @@ cv::Mat read_image(const fs::path& path, int flags, int type, const char* what, 
   return m;
 }
 
+/// Refuses (std::invalid_argument) a scan the reader would reject, so a recording never
+/// writes a dataset it cannot read back.
+void check_writable(const RawScan& raw, const std::string& id, const PinholeCamera& cam) {
+  const auto fail = [&](const std::string& field, const std::string& problem) {
+    throw std::invalid_argument("dataset scan " + id + ": " + field + ": " + problem);
+  };
+  if (id.find('/') != std::string::npos || id == "." || id == "..")
+    fail("id", "must be a plain directory name");
+  for (std::size_t i = 0; i < raw.sweeps.size(); ++i) {
+    for (std::size_t l = 0; l < raw.sweeps[i].lines.size(); ++l) {
+      if (!raw.sweeps[i].lines[l].valid())
+        fail("sweeps[" + std::to_string(i) + "].lines[" + std::to_string(l) + "]", "inconsistent");
+    }
+  }
+  for (std::size_t i = 0; i < raw.images.size(); ++i) {
+    const cv::Mat& m = raw.images[i].bgr;
+    if (m.type() != CV_8UC3 || m.cols != cam.width || m.rows != cam.height) {
+      fail("images[" + std::to_string(i) + "]", "must be 8-bit colour of the calibration's size " +
+                                                    std::to_string(cam.width) + "x" +
+                                                    std::to_string(cam.height));
+    }
+  }
+  if (raw.rgbd) {
+    const RgbdFrame& f = *raw.rgbd;
+    const cv::Size size(f.camera.width, f.camera.height);
+    if (f.bgr.type() != CV_8UC3 || f.bgr.size() != size)
+      fail("rgbd.bgr", "must be 8-bit colour of the frame camera's size");
+    if (f.depth.type() != CV_16UC1 || f.depth.size() != size)
+      fail("rgbd.depth", "must be 16-bit single channel of the frame camera's size");
+  }
+}
+
 }  // namespace
 
 // ---- DatasetWriter ---------------------------------------------------------------------
@@ -252,6 +285,7 @@ void DatasetWriter::add(const RawScan& raw) {
     s << std::setw(6) << std::setfill('0') << scan_ids_.size();
     id = s.str();
   }
+  check_writable(raw, id, info_.calibration.camera);
   const fs::path scan_dir = dir_ / "scans" / id;
   std::error_code ec;
   fs::create_directories(scan_dir, ec);

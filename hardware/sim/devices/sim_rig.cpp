@@ -3,6 +3,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <stdexcept>
 #include <string>
 
 namespace patrol::sim {
@@ -22,6 +23,20 @@ std::uint64_t mix_seed(std::uint64_t a, std::uint64_t b) {
 
 int LaserModel::beams() const { return static_cast<int>(std::lround(fov_deg / step_deg)) + 1; }
 
+void LaserModel::validate() const {
+  const auto is = [](double a, double b) { return std::abs(a - b) < 1e-9; };
+  const bool step_ok = is(step_deg, 0.25) || is(step_deg, 0.5) || is(step_deg, 1.0);
+  const bool mode_ok = (is(fov_deg, 100.0) && step_ok) ||
+                       (is(fov_deg, 180.0) && (is(step_deg, 0.5) || is(step_deg, 1.0)));
+  if (!mode_ok) {
+    throw std::invalid_argument("LMS 200 has no mode of " + std::to_string(fov_deg) + " deg at " +
+                                std::to_string(step_deg) +
+                                " deg (100 deg at 0.25/0.5/1, 180 deg at 0.5/1)");
+  }
+  if (!(mirror_hz > 0.0) || !(max_range_m > min_range_m) || !(range_sigma_m >= 0.0))
+    throw std::invalid_argument("LMS 200 model: need mirror_hz > 0, max > min range, sigma >= 0");
+}
+
 double LaserModel::line_rate_hz() const {
   // Interlacing (see mirror_hz): 1 deg -> 75 Hz, 0.5 -> 37.5 Hz, 0.25 -> 18.75 Hz.
   return step_deg >= 1.0 ? mirror_hz : mirror_hz * step_deg;
@@ -35,7 +50,9 @@ SimRig::SimRig(const World& world, SimRigParams params)
       pantilt_(clock_, params_.pantilt),
       laser_(*this),
       camera_(*this),
-      odometry_(*this) {}
+      odometry_(*this) {
+  params_.laser.validate();
+}
 
 void SimRig::teleport(const Transform& T_world_robot) {
   if (stops_ > 0) {
@@ -116,16 +133,16 @@ LaserLine SimLaser::measure(double t_s, std::uint64_t line_index) const {
     const Eigen::Vector3d dir =
         T_world_laser.linear() * Eigen::Vector3d(std::cos(a), std::sin(a), 0);
     const double eps = noise(rng);  // drawn for every beam, so beams keep their streams
-    // Camera-kind rays stop on windows: glass sends the beam away, so no return there.
+    // Camera-kind rays stop on windows, so the beam can tell it met glass.
     const auto hit = rig_.world_.cast(origin, dir, m.max_range_m + 1.0, RayKind::camera);
-    if (!hit) continue;
-    line.object_id[k] = hit->object_id;
+    if (!hit) continue;  // kMaxRange
     if (hit->window) {
-      line.no_return[k] = NoReturn::kLowSignal;
-      continue;
+      if (hit->distance <= m.max_range_m) line.object_id[k] = hit->object_id;
+      continue;  // kMaxRange: glass sends the beam away
     }
     const double r = hit->distance + eps;
     if (r > m.max_range_m) continue;  // kMaxRange
+    line.object_id[k] = hit->object_id;
     if (r < m.min_range_m || r < 0.001) {
       line.no_return[k] = NoReturn::kLowSignal;
       continue;

@@ -31,6 +31,9 @@ struct LaserModel {
   int beams() const;
   double line_rate_hz() const;
   double first_angle_deg() const { return -0.5 * fov_deg; }
+  /// Throws std::invalid_argument unless (fov, step) is a mode the LMS 200 has
+  /// (100 deg at 0.25/0.5/1 deg, 180 deg at 0.5/1 deg) and the ranges make sense.
+  void validate() const;
 };
 
 /// Camera sensor timing and image formation (intrinsics come from the rig mounting).
@@ -66,6 +69,11 @@ struct SimRigParams {
 class SimRig;
 
 /// The simulated LMS 200: ray casts the world from the laser's pose at each line's time.
+/// A beam whose surface lies beyond max_range_m (after noise), that hits nothing, or that
+/// meets a window (glass sends the beam away instead of back) has no return (kMaxRange,
+/// the LMS's "no object within range" code). Ground truth object ids are set for returns
+/// and windows; -1 elsewhere. All beams of a line are measured at the line's stamp (the
+/// real device interlaces 4 mirror turns at 0.25 deg, 53 ms, a simplification).
 class SimLaser final : public LaserScanner {
  public:
   explicit SimLaser(SimRig& rig) : rig_(rig) {}

@@ -12,3 +12,6 @@ patrol_unit_test(test_sim_scene sim/scene_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_world sim/world_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_stop_acquisition acquisition/stop_acquisition_test.cpp
   LIBS patrol_sim_devices nlohmann_json::nlohmann_json)
+patrol_unit_test(test_sim_pan_tilt sim/devices/sim_pan_tilt_test.cpp LIBS patrol_sim_devices)
+patrol_unit_test(test_sim_rig sim/devices/sim_rig_test.cpp
+  LIBS patrol_sim_devices nlohmann_json::nlohmann_json)

@@ -11,52 +11,13 @@
 #include "hardware/sim/devices/sim_rig.hpp"
 #include "hardware/sim/scene.hpp"
 #include "hardware/sim/world.hpp"
+#include "tests/unit/hardware/box_room.hpp"
 
 namespace patrol {
 namespace {
 using nlohmann::json;
 
-/// A closed box room, x in [-3, 3], y in [-2, 2], z in [0, 2.5]; surfaces face inward.
-/// `extra` objects are added; lighting is ambient only, so an image shows the printed
-/// albedo (up to sensor noise).
-json box_room(const json& extra = json::array()) {
-  json doc = json::parse(R"({
-    "format": "patrol-scene", "version": 1, "name": "box",
-    "materials": {
-      "wall": {"type": "noise", "colour": [170, 160, 150], "feature_m": 0.2},
-      "red": {"type": "solid", "colour": [200, 30, 30]},
-      "blue": {"type": "solid", "colour": [30, 30, 200]},
-      "poster": {"type": "poster", "background": [235, 230, 220],
-                 "palette": [[200, 30, 30], [30, 120, 40], [20, 40, 160], [240, 200, 0]],
-                 "text": ["PATROLD", "NO ENTRY"], "shapes": 10, "seed": 3}
-    },
-    "objects": [
-      {"name": "floor", "material": "wall", "primitives": [{"type": "quad", "centre": [0, 0, 0], "size": [6, 4], "normal": [0, 0, 1]}]},
-      {"name": "ceiling", "material": "wall", "primitives": [{"type": "quad", "centre": [0, 0, 2.5], "size": [6, 4], "normal": [0, 0, -1]}]},
-      {"name": "wall_east", "material": "wall", "primitives": [{"type": "quad", "centre": [3, 0, 1.25], "size": [4, 2.5], "normal": [-1, 0, 0]}]},
-      {"name": "wall_west", "material": "wall", "primitives": [{"type": "quad", "centre": [-3, 0, 1.25], "size": [4, 2.5], "normal": [1, 0, 0]}]},
-      {"name": "wall_north", "material": "wall", "primitives": [{"type": "quad", "centre": [0, 2, 1.25], "size": [6, 2.5], "normal": [0, -1, 0]}]},
-      {"name": "wall_south", "material": "wall", "primitives": [{"type": "quad", "centre": [0, -2, 1.25], "size": [6, 2.5], "normal": [0, 1, 0]}]}
-    ],
-    "lighting": {"ambient": 1.0, "lights": []},
-    "routes": {"reference": [[0, 0, 0]], "patrol": [[0, 0, 0]]}
-  })");
-  for (const auto& o : extra) doc["objects"].push_back(o);
-  return doc;
-}
-
-struct Plane {
-  Eigen::Vector3d normal;  ///< unit, world frame
-  double offset;           ///< normal . p = offset on the plane
-};
-
-const std::map<std::string, Plane>& room_planes() {
-  static const std::map<std::string, Plane> planes = {
-      {"floor", {{0, 0, 1}, 0.0}},      {"ceiling", {{0, 0, 1}, 2.5}},
-      {"wall_east", {{1, 0, 0}, 3.0}},  {"wall_west", {{1, 0, 0}, -3.0}},
-      {"wall_north", {{0, 1, 0}, 2.0}}, {"wall_south", {{0, 1, 0}, -2.0}}};
-  return planes;
-}
+using test::box_room;
 
 /// Runs one stop with `params` at `T_world_robot` and colourises it with the rig's own
 /// (true) mounting as calibration.
@@ -90,7 +51,12 @@ TEST(StopAcquisition, BoxRoomReproducesItsPlanesWithinNoise) {
 
   // Density of the paper's rig (Fig. 6): 0.25 deg steps, ~130 lines per 70 deg sweep.
   ASSERT_EQ(r.raw.sweeps.size(), 3U);
-  for (const RawSweep& s : r.raw.sweeps) EXPECT_GT(s.lines.size(), 120U);
+  // Simulated time: a 70 deg sweep at 10 deg/s with 0.05 s ramps takes 7.05 s, i.e. 132
+  // lines at 18.75 Hz (+-1 for where the line clock falls, +1 for the line read while
+  // the final position query runs); the whole stop takes over 21 s of simulated time.
+  for (const RawSweep& s : r.raw.sweeps)
+    EXPECT_NEAR(static_cast<double>(s.lines.size()), 132.0, 2.0);
+  EXPECT_GT(rig.clock().now_s() - r.raw.stamp_s, 3 * 7.05);
   EXPECT_EQ(r.result.stats.lines_without_tilt, 0U);
   EXPECT_GT(scan.points.size(), 3U * 40000U);  // tens of thousands per sweep; all hit a wall
 
@@ -101,8 +67,8 @@ TEST(StopAcquisition, BoxRoomReproducesItsPlanesWithinNoise) {
   std::map<std::string, Acc> acc;
   for (std::size_t i = 0; i < scan.points.size(); ++i) {
     const std::string& name = world.object_name(object_at(scan, i));
-    ASSERT_TRUE(room_planes().count(name)) << name;
-    const Plane& pl = room_planes().at(name);
+    ASSERT_TRUE(test::box_room_planes().count(name)) << name;
+    const test::Plane& pl = test::box_room_planes().at(name);
     const Eigen::Vector3d p = T_world_robot * scan.points.positions[i].cast<double>();
     const double d = pl.normal.dot(p) - pl.offset;
     Acc& a = acc[name];

@@ -145,6 +145,96 @@ TEST(Dataset, WriteReadRoundTripKeepsEverything) {
   }
 }
 
+/// One synthetic RGB-D frame: random colour, depths 0.3..5 m in millimetres with holes.
+RawScan synthetic_rgbd(std::uint32_t seed) {
+  RawScan raw;
+  raw.id = "rgbd_" + std::to_string(seed);
+  raw.stamp_s = 100.0 + seed;
+  raw.T_odom_robot = planar_pose(0.3, -0.1, 0.7);
+  RgbdFrame f;
+  f.camera = PinholeCamera{52.0, 53.0, 31.5, 23.5, 64, 48};
+  f.bgr = cv::Mat(48, 64, CV_8UC3);
+  cv::randu(f.bgr, 0, 256);
+  f.depth = cv::Mat(48, 64, CV_16UC1);
+  cv::randu(f.depth, 300, 5000);
+  f.depth(cv::Rect(10, 10, 5, 5)).setTo(0);  // no reading there
+  f.depth_units_per_m = 5000.0;              // TUM RGB-D's scale
+  f.T_robot_camera =
+      Transform(Eigen::Translation3d(0.05, 0.0, 1.2)) * Calibration::default_T_pantilt_camera(0.0);
+  f.stamp_s = raw.stamp_s + 0.01;
+  raw.rgbd = std::move(f);
+  return raw;
+}
+
+TEST(Dataset, RgbdRoundTripKeepsTheDepthBitExact) {
+  TempDir dir;
+  const RawScan in = synthetic_rgbd(4);
+  DatasetInfo info;
+  info.calibration = small_calibration();  // the laser scan's images are 64 x 48
+  {
+    DatasetWriter w(dir.path(), info);
+    w.add(in);
+    w.add(synthetic_scan(5, false));  // both kinds in one dataset
+  }
+  const DatasetReader r(dir.path());
+  ASSERT_EQ(r.size(), 2U);
+  const RawScan out = r.read(0);
+  EXPECT_EQ(out.id, in.id);
+  EXPECT_TRUE(out.sweeps.empty());
+  ASSERT_TRUE(out.rgbd.has_value());
+  const RgbdFrame& a = *in.rgbd;
+  const RgbdFrame& b = *out.rgbd;
+  ASSERT_EQ(b.depth.type(), CV_16UC1);
+  EXPECT_EQ(cv::norm(a.depth, b.depth, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(a.bgr, b.bgr, cv::NORM_INF), 0.0);
+  EXPECT_EQ(b.depth_units_per_m, 5000.0);
+  EXPECT_EQ(b.camera.fx, 52.0);
+  EXPECT_EQ(b.camera.fy, 53.0);
+  EXPECT_EQ(b.camera.cx, 31.5);
+  EXPECT_EQ(b.camera.width, 64);
+  EXPECT_EQ(b.stamp_s, a.stamp_s);
+  expect_same_transform(b.T_robot_camera, a.T_robot_camera);
+  expect_same_transform(out.T_odom_robot, in.T_odom_robot);
+  EXPECT_FALSE(out.T_world_robot_true.has_value());
+  EXPECT_EQ(r.read(1).sweeps.size(), 2U);
+}
+
+TEST(Dataset, WriterRefusesAScanTheReaderWouldReject) {
+  TempDir dir;
+  DatasetWriter w(dir.path(), DatasetInfo{});  // 1280 x 960 camera
+  try {
+    w.add(synthetic_scan(5, false));  // 64 x 48 images
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("scan_5: images[0]: must be 8-bit colour of the "
+                                         "calibration's size 1280x960"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(w.size(), 0U);
+  EXPECT_EQ(DatasetReader(dir.path()).size(), 0U);  // still a valid, empty dataset
+}
+
+TEST(Dataset, RgbdDepthOfWrongDepthIsNamed) {
+  TempDir dir;
+  {
+    DatasetWriter w(dir.path(), DatasetInfo{});
+    w.add(synthetic_rgbd(4));
+  }
+  // An 8-bit depth image (a common conversion mistake) loses the range: refused.
+  const fs::path depth = dir.path() / "scans" / "rgbd_4" / "depth.png";
+  cv::imwrite(depth.string(), cv::Mat(48, 64, CV_8UC1, cv::Scalar(9)));
+  try {
+    DatasetReader(dir.path()).read(0);
+    FAIL() << "no DatasetError";
+  } catch (const DatasetError& e) {
+    EXPECT_EQ(e.file(), depth);
+    EXPECT_EQ(e.field(), "(pixels)");
+    EXPECT_NE(std::string(e.what()).find("must be 16-bit depth image"), std::string::npos)
+        << e.what();
+  }
+}
+
 class CorruptDataset : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -234,6 +324,19 @@ TEST_F(CorruptDataset, UnknownNoReturnCodeIsNamedEvenWithValidChecksum) {
   const std::string e = read_error();
   EXPECT_NE(e.find("sweep_0.bin: lines[2].no_return[5]: unknown reason code 42"), std::string::npos)
       << e;
+}
+
+TEST_F(CorruptDataset, TruncatedScanJsonNamesFile) {
+  const fs::path p = scan_dir / "scan.json";
+  fs::resize_file(p, fs::file_size(p) / 2);
+  const std::string e = read_error();
+  EXPECT_NE(e.find("scan.json: (file): not valid JSON"), std::string::npos) << e;
+}
+
+TEST_F(CorruptDataset, MissingSweepFileIsNamed) {
+  fs::remove(scan_dir / "sweep_1.bin");
+  const std::string e = read_error();
+  EXPECT_NE(e.find("sweep_1.bin: (file): missing"), std::string::npos) << e;
 }
 
 TEST_F(CorruptDataset, BadVersionInIndexIsNamed) {
