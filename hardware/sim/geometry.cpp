@@ -120,6 +120,7 @@ LocalHit describe_hit(const Primitive& prim, const Eigen::Vector3d& origin,
     case Shape::quad:
       hit.uv = {p.x() + h.x(), p.y() + h.y()};
       hit.face_size = {2.0 * h.x(), 2.0 * h.y()};
+      hit.face = (prim.rotation.col(2).dot(dir) > 0.0) ? 1 : 0;  // seen from behind
       break;
     case Shape::box: {
       // The face is the axis along which the point is closest to the box surface.
@@ -133,6 +134,7 @@ LocalHit describe_hit(const Primitive& prim, const Eigen::Vector3d& origin,
         }
       }
       const bool positive = p[axis] >= 0.0;
+      hit.face = 2 * axis + (positive ? 1 : 0);
       n_local = Eigen::Vector3d::Zero();
       n_local[axis] = positive ? 1.0 : -1.0;
       // (u, v) as seen from outside the face, v up on the vertical faces.
@@ -153,12 +155,14 @@ LocalHit describe_hit(const Primitive& prim, const Eigen::Vector3d& origin,
       const double radial = std::hypot(p.x(), p.y());
       if (std::abs(std::abs(p.z()) - h.z()) < std::abs(radial - r)) {  // on a cap
         const bool top = p.z() >= 0.0;
+        hit.face = top ? 2 : 1;
         n_local = Eigen::Vector3d(0.0, 0.0, top ? 1.0 : -1.0);
         hit.uv = {p.x() + r, top ? p.y() + r : r - p.y()};
         hit.face_size = {2.0 * r, 2.0 * r};
       } else {
         n_local = radial > 0.0 ? Eigen::Vector3d(p.x() / radial, p.y() / radial, 0.0)
                                : Eigen::Vector3d::UnitX();
+        hit.face = 0;
         hit.uv = {r * (std::atan2(p.y(), p.x()) + std::numbers::pi), p.z() + h.z()};
         hit.face_size = {2.0 * std::numbers::pi * r, 2.0 * h.z()};
       }
@@ -168,6 +172,78 @@ LocalHit describe_hit(const Primitive& prim, const Eigen::Vector3d& origin,
   hit.normal = prim.rotation * n_local;
   if (hit.normal.dot(dir) > 0.0) hit.normal = -hit.normal;  // face the ray (inside hits too)
   return hit;
+}
+
+int face_count(Shape shape) {
+  switch (shape) {
+    case Shape::quad:
+      return 2;
+    case Shape::box:
+      return 6;
+    case Shape::cylinder:
+      return 3;
+  }
+  return 0;
+}
+
+Eigen::Vector2d face_size(const Primitive& prim, int face) {
+  const Eigen::Vector3d& h = prim.half;
+  switch (prim.shape) {
+    case Shape::quad:
+      return {2.0 * h.x(), 2.0 * h.y()};
+    case Shape::box: {
+      const int axis = face / 2;
+      if (axis == 0) return {2.0 * h.y(), 2.0 * h.z()};
+      if (axis == 1) return {2.0 * h.x(), 2.0 * h.z()};
+      return {2.0 * h.x(), 2.0 * h.y()};
+    }
+    case Shape::cylinder:
+      if (face == 0) return {2.0 * std::numbers::pi * h.x(), 2.0 * h.z()};
+      return {2.0 * h.x(), 2.0 * h.x()};
+  }
+  return Eigen::Vector2d::Zero();
+}
+
+std::pair<Eigen::Vector3d, Eigen::Vector3d> surface_point(const Primitive& prim, int face,
+                                                          const Eigen::Vector2d& uv) {
+  const Eigen::Vector3d& h = prim.half;
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+  switch (prim.shape) {
+    case Shape::quad:
+      p = {uv.x() - h.x(), uv.y() - h.y(), 0.0};
+      n = Eigen::Vector3d(0.0, 0.0, face == 1 ? -1.0 : 1.0);
+      break;
+    case Shape::box: {
+      const int axis = face / 2;
+      const bool positive = face % 2 == 1;
+      n = Eigen::Vector3d::Zero();
+      n[axis] = positive ? 1.0 : -1.0;
+      // Inverse of the per-face (u, v) layout in describe_hit.
+      if (axis == 0) {
+        p = {positive ? h.x() : -h.x(), positive ? uv.x() - h.y() : h.y() - uv.x(), uv.y() - h.z()};
+      } else if (axis == 1) {
+        p = {positive ? h.x() - uv.x() : uv.x() - h.x(), positive ? h.y() : -h.y(), uv.y() - h.z()};
+      } else {
+        p = {uv.x() - h.x(), positive ? uv.y() - h.y() : h.y() - uv.y(), positive ? h.z() : -h.z()};
+      }
+      break;
+    }
+    case Shape::cylinder: {
+      const double r = h.x();
+      if (face == 0) {
+        const double angle = uv.x() / r - std::numbers::pi;
+        p = {r * std::cos(angle), r * std::sin(angle), uv.y() - h.z()};
+        n = {std::cos(angle), std::sin(angle), 0.0};
+      } else {
+        const bool top = face == 2;
+        p = {uv.x() - r, top ? uv.y() - r : r - uv.y(), top ? h.z() : -h.z()};
+        n = Eigen::Vector3d(0.0, 0.0, top ? 1.0 : -1.0);
+      }
+      break;
+    }
+  }
+  return {prim.centre + prim.rotation * p, prim.rotation * n};
 }
 
 }  // namespace patrol::sim

@@ -3,6 +3,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <optional>
+#include <utility>
 
 namespace patrol::sim {
 
@@ -70,7 +71,21 @@ struct LocalHit {
   /// (u to the right, v up, when looking at the face from outside).
   Eigen::Vector2d uv = Eigen::Vector2d::Zero();
   Eigen::Vector2d face_size = Eigen::Vector2d::Zero();  ///< metres, the face's (u, v) size
+  /// Which face: quad 0 front (+z side), 1 back; box 2 * axis + (1 if the + side);
+  /// cylinder 0 side, 1 bottom cap, 2 top cap.
+  int face = 0;
 };
+
+/// Number of faces `describe_hit` distinguishes for a shape.
+int face_count(Shape shape);
+
+/// The (u, v) size in metres of face `face` of `prim`.
+Eigen::Vector2d face_size(const Primitive& prim, int face);
+
+/// The world point and outward unit normal at texture coordinates `uv` (metres, as
+/// `describe_hit` reports them) on face `face`: the inverse of describe_hit's mapping.
+std::pair<Eigen::Vector3d, Eigen::Vector3d> surface_point(const Primitive& prim, int face,
+                                                          const Eigen::Vector2d& uv);
 
 /// The nearest intersection of the ray `origin + t dir` (dir a unit vector) with `prim`
 /// for t in (t_min, t_max), or nullopt. A ray starting inside a box or a cylinder hits

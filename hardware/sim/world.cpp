@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "hardware/sim/rng.hpp"
@@ -24,28 +25,57 @@ std::uint64_t fnv1a(std::string_view s) {
   return h;
 }
 
-/// Slab test of a ray (with precomputed reciprocal direction) against a box.
-bool hits_box(const Eigen::Vector3d& min, const Eigen::Vector3d& max, const Eigen::Vector3d& o,
-              const Eigen::Vector3d& inv, double t_min, double t_max) {
-  for (int i = 0; i < 3; ++i) {
-    double t1 = (min[i] - o[i]) * inv[i];
-    double t2 = (max[i] - o[i]) * inv[i];
-    if (t1 > t2) std::swap(t1, t2);
-    // NaN (0 * inf for a ray in a slab plane) must not reject: max/min ignore it below.
-    t_min = t1 > t_min ? t1 : t_min;
-    t_max = t2 < t_max ? t2 : t_max;
-    if (t_min > t_max) return false;
+/// A ray prepared for box tests in float: origin and reciprocal direction.
+struct FastRay {
+  std::array<float, 3> o{};
+  std::array<float, 3> inv{};
+  explicit FastRay(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      o[i] = static_cast<float>(origin[static_cast<Eigen::Index>(i)]);
+      // A zero component gives +-inf: the slab test below then works without branches.
+      inv[i] = 1.0F / static_cast<float>(dir[static_cast<Eigen::Index>(i)]);
+    }
   }
-  return true;
+};
+
+/// Slab test: the ray's entry distance into the box if it enters within (t_min, t_max),
+/// else +inf. min/max are written so that a NaN (0 * inf, a ray in a slab plane) keeps
+/// the previous bound instead of rejecting the box.
+inline float enter_box(const std::array<float, 3>& bmin, const std::array<float, 3>& bmax,
+                       const FastRay& r, float t_min, float t_max) {
+  for (std::size_t i = 0; i < 3; ++i) {
+    const float t1 = (bmin[i] - r.o[i]) * r.inv[i];
+    const float t2 = (bmax[i] - r.o[i]) * r.inv[i];
+    const float lo = t1 < t2 ? t1 : t2;
+    const float hi = t1 < t2 ? t2 : t1;
+    t_min = lo > t_min ? lo : t_min;
+    t_max = hi < t_max ? hi : t_max;
+  }
+  return t_min <= t_max ? t_min : std::numeric_limits<float>::infinity();
 }
 
-Eigen::Vector3d reciprocal(const Eigen::Vector3d& d) {
-  return {1.0 / d.x(), 1.0 / d.y(), 1.0 / d.z()};  // +-inf for a zero component: intended
+float round_down(double v) {
+  const auto f = static_cast<float>(v);
+  return static_cast<double>(f) <= v ? f
+                                     : std::nextafter(f, -std::numeric_limits<float>::infinity());
 }
+
+float round_up(double v) {
+  const auto f = static_cast<float>(v);
+  return static_cast<double>(f) >= v ? f
+                                     : std::nextafter(f, std::numeric_limits<float>::infinity());
+}
+
+/// The traversal stack: nodes still to visit with their entry distances.
+struct StackEntry {
+  int node;
+  float t_enter;
+};
+constexpr std::size_t kStackSize = 64;  // depth bound: SAH trees of < 10^6 primitives
 
 }  // namespace
 
-World build_world(const Scene& scene, std::string_view variant_name) {
+World build_world(const Scene& scene, std::string_view variant_name, const WorldOptions& options) {
   const Variant& variant = scene.variant(variant_name);
   World world;
   world.variant_ = variant.name;
@@ -76,7 +106,56 @@ World build_world(const Scene& scene, std::string_view variant_name) {
     }
   }
   world.build_bvh();
+  world.bake_lightmaps(options);
   return world;
+}
+
+void World::bake_lightmaps(const WorldOptions& options) {
+  face_maps_.assign(prims_.size(), {});
+  lightmap_.clear();
+  for (std::size_t i = 0; i < prims_.size(); ++i) {
+    const Primitive& prim = prims_[i];
+    for (int f = 0; f < face_count(prim.shape); ++f) {
+      const Eigen::Vector2d size = face_size(prim, f);
+      FaceMap& map = face_maps_[i][static_cast<std::size_t>(f)];
+      const auto cells = [&](double extent) {
+        return std::clamp(static_cast<int>(std::ceil(extent / options.lightmap_cell_m)), 1,
+                          options.lightmap_max_cells);
+      };
+      map.nu = cells(size.x());
+      map.nv = cells(size.y());
+      map.offset = lightmap_.size();
+      for (int v = 0; v < map.nv; ++v) {
+        for (int u = 0; u < map.nu; ++u) {
+          const Eigen::Vector2d uv((u + 0.5) * size.x() / map.nu, (v + 0.5) * size.y() / map.nv);
+          const auto [p, n] = surface_point(prim, f, uv);
+          lightmap_.push_back(irradiance(p, n, options.shadows).cast<float>());
+        }
+      }
+    }
+  }
+}
+
+Eigen::Vector3d World::baked_irradiance(int primitive, const LocalHit& local) const {
+  const FaceMap& map =
+      face_maps_[static_cast<std::size_t>(primitive)][static_cast<std::size_t>(local.face)];
+  // Bilinear between cell centres, clamped at the face border.
+  const double su = std::clamp(local.uv.x() / std::max(local.face_size.x(), 1e-12) * map.nu - 0.5,
+                               0.0, map.nu - 1.0);
+  const double sv = std::clamp(local.uv.y() / std::max(local.face_size.y(), 1e-12) * map.nv - 0.5,
+                               0.0, map.nv - 1.0);
+  const int u0 = std::min(static_cast<int>(su), map.nu - 1);
+  const int v0 = std::min(static_cast<int>(sv), map.nv - 1);
+  const int u1 = std::min(u0 + 1, map.nu - 1);
+  const int v1 = std::min(v0 + 1, map.nv - 1);
+  const auto fu = static_cast<float>(su - u0);
+  const auto fv = static_cast<float>(sv - v0);
+  const auto at = [&](int u, int v) -> const Eigen::Vector3f& {
+    return lightmap_[map.offset + static_cast<std::size_t>(v * map.nu + u)];
+  };
+  const Eigen::Vector3f top = at(u0, v0) + fu * (at(u1, v0) - at(u0, v0));
+  const Eigen::Vector3f bottom = at(u0, v1) + fu * (at(u1, v1) - at(u0, v1));
+  return (top + fv * (bottom - top)).cast<double>();
 }
 
 void World::build_bvh() {
@@ -113,8 +192,14 @@ void World::build_bvh() {
     for (int i = task.begin; i < task.end; ++i)
       box.extend(bounds[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])]);
     Node& node = nodes_[static_cast<std::size_t>(task.node)];
-    node.min = box.min;
-    node.max = box.max;
+    for (std::size_t i = 0; i < 3; ++i) {
+      // Outward rounding plus a little margin: float traversal must never cull a box
+      // whose double-precision primitive the ray hits.
+      const double pad = 1e-6 * (1.0 + std::abs(box.min[static_cast<Eigen::Index>(i)]) +
+                                 std::abs(box.max[static_cast<Eigen::Index>(i)]));
+      node.min[i] = round_down(box.min[static_cast<Eigen::Index>(i)] - pad);
+      node.max[i] = round_up(box.max[static_cast<Eigen::Index>(i)] + pad);
+    }
     const int n = task.end - task.begin;
     if (n <= kLeafSize) {
       node.first = task.begin;
@@ -170,15 +255,18 @@ void World::build_bvh() {
 int World::closest(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min,
                    double& t, bool skip_windows) const {
   if (nodes_.empty()) return -1;
-  const Eigen::Vector3d inv = reciprocal(dir);
-  const std::array<bool, 3> negative{dir.x() < 0.0, dir.y() < 0.0, dir.z() < 0.0};
-  std::array<int, 64> stack{};
-  int top = 0;
-  stack[static_cast<std::size_t>(top++)] = 0;
+  const FastRay ray(origin, dir);
+  const auto f_min = static_cast<float>(t_min);
+  std::array<StackEntry, kStackSize> stack{};
+  std::size_t top = 0;
+  const float root = enter_box(nodes_[0].min, nodes_[0].max, ray, f_min, round_up(t));
+  if (root == std::numeric_limits<float>::infinity()) return -1;
+  stack[top++] = {0, root};
   int best = -1;
   while (top > 0) {
-    const Node& node = nodes_[static_cast<std::size_t>(stack[static_cast<std::size_t>(--top)])];
-    if (!hits_box(node.min, node.max, origin, inv, t_min, t)) continue;
+    const StackEntry entry = stack[--top];
+    if (static_cast<double>(entry.t_enter) > t) continue;  // a nearer hit was found since
+    const Node& node = nodes_[static_cast<std::size_t>(entry.node)];
     if (node.count > 0) {
       for (int i = node.first; i < node.first + node.count; ++i) {
         const Primitive& p = prims_[static_cast<std::size_t>(i)];
@@ -190,16 +278,21 @@ int World::closest(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, do
       }
       continue;
     }
-    // Visit the child nearer along the ray's dominant axis first (pushed last), so that
-    // the far child is usually culled by the shortened t.
-    const Node& l = nodes_[static_cast<std::size_t>(node.first)];
-    const Node& r = nodes_[static_cast<std::size_t>(node.first + 1)];
-    const Eigen::Vector3d split = r.min + r.max - l.min - l.max;
-    int axis = 0;
-    split.cwiseAbs().maxCoeff(&axis);
-    const bool left_first = (split[axis] > 0.0) != negative[static_cast<std::size_t>(axis)];
-    stack[static_cast<std::size_t>(top++)] = left_first ? node.first + 1 : node.first;
-    stack[static_cast<std::size_t>(top++)] = left_first ? node.first : node.first + 1;
+    // Test both children here and push the farther first, so the nearer is visited
+    // first and the farther is usually culled by the shortened t.
+    const float t_far = round_up(t);
+    const float a = enter_box(nodes_[static_cast<std::size_t>(node.first)].min,
+                              nodes_[static_cast<std::size_t>(node.first)].max, ray, f_min, t_far);
+    const float b =
+        enter_box(nodes_[static_cast<std::size_t>(node.first + 1)].min,
+                  nodes_[static_cast<std::size_t>(node.first + 1)].max, ray, f_min, t_far);
+    const bool a_first = a <= b;
+    const float near_t = a_first ? a : b;
+    const float far_t = a_first ? b : a;
+    const int near_node = a_first ? node.first : node.first + 1;
+    const int far_node = a_first ? node.first + 1 : node.first;
+    if (far_t != std::numeric_limits<float>::infinity()) stack[top++] = {far_node, far_t};
+    if (near_t != std::numeric_limits<float>::infinity()) stack[top++] = {near_node, near_t};
   }
   return best;
 }
@@ -207,13 +300,18 @@ int World::closest(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, do
 bool World::occluded(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min,
                      double t_max) const {
   if (nodes_.empty()) return false;
-  const Eigen::Vector3d inv = reciprocal(dir);
-  std::array<int, 64> stack{};
-  int top = 0;
-  stack[static_cast<std::size_t>(top++)] = 0;
+  const FastRay ray(origin, dir);
+  const auto f_min = static_cast<float>(t_min);
+  const float f_max = round_up(t_max);
+  std::array<int, kStackSize> stack{};
+  std::size_t top = 0;
+  stack[top++] = 0;
   while (top > 0) {
-    const Node& node = nodes_[static_cast<std::size_t>(stack[static_cast<std::size_t>(--top)])];
-    if (!hits_box(node.min, node.max, origin, inv, t_min, t_max)) continue;
+    const Node& node = nodes_[static_cast<std::size_t>(stack[--top])];
+    if (enter_box(node.min, node.max, ray, f_min, f_max) ==
+        std::numeric_limits<float>::infinity()) {
+      continue;
+    }
     if (node.count > 0) {
       for (int i = node.first; i < node.first + node.count; ++i) {
         const Primitive& p = prims_[static_cast<std::size_t>(i)];
@@ -221,8 +319,8 @@ bool World::occluded(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, 
       }
       continue;
     }
-    stack[static_cast<std::size_t>(top++)] = node.first;
-    stack[static_cast<std::size_t>(top++)] = node.first + 1;
+    stack[top++] = node.first;
+    stack[top++] = node.first + 1;
   }
   return false;
 }
@@ -364,9 +462,8 @@ void World::render_rows(const PinholeCamera& camera, const Transform& T_world_ca
         const double footprint = t / (camera.fx * d_norm * d_norm) / cos_view;
         const Eigen::Vector3f albedo =
             texture(prim.material).sample(texture_uv(prim, local), local.face_size, footprint);
-        const Eigen::Vector3d p = origin + t * dir;
         linear = albedo.cast<double>()
-                     .cwiseProduct(irradiance(p, local.normal, options.shadows))
+                     .cwiseProduct(baked_irradiance(prim_index, local))
                      .cwiseProduct(scale);
         if (want_ids) id_row[u] = prim.object_id;
         if (want_depth) depth_row[u] = static_cast<float>(t / d_norm);

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <opencv2/core/mat.hpp>
@@ -38,9 +39,18 @@ struct RenderOptions {
   std::uint64_t seed = 0;    ///< noise seed: same seed, same image
   double gamma = 2.2;        ///< output encoding; albedos decode with 2.2
   double exposure = 1.0;     ///< multiplies the variant's lighting gain
-  bool shadows = true;       ///< shadow rays towards lights that cast shadows
   Rgb background{0, 0, 0};   ///< where no surface lies within `max_range_m`
   double max_range_m = 100.0;
+};
+
+/// How a world is prepared (build_world).
+struct WorldOptions {
+  /// Shadows from lights that cast them. Irradiance is view-independent, so it is baked
+  /// once per world into per-face light maps (shadow rays at build time, none per pixel):
+  /// images from different viewpoints agree, and rendering cost does not grow with lights.
+  bool shadows = true;
+  double lightmap_cell_m = 0.05;  ///< light map sample spacing on every face, metres
+  int lightmap_max_cells = 400;   ///< per face side: bounds memory for huge faces
 };
 
 /// A rendered view: colour and, on request, the ground truth behind every pixel.
@@ -80,9 +90,12 @@ class World {
                    RenderLayers& out) const;
 
   /// Linear RGB irradiance reaching world point `p` with unit normal `n` (ambient plus
-  /// lights, with shadows if asked), before the gain and tint.
+  /// lights, with shadows if asked), before the gain and tint: computed exactly.
   Eigen::Vector3d irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                              bool shadows) const;
+  /// The irradiance the renderer uses at a hit: interpolated from the baked light map.
+  Eigen::Vector3d baked_irradiance(int primitive, const LocalHit& local) const;
+  std::size_t lightmap_samples() const { return lightmap_.size(); }
 
   const std::string& object_name(int id) const;  ///< "" for an unknown id
   int object_id(std::string_view name) const;    ///< -1 if the scene has no such object
@@ -97,16 +110,27 @@ class World {
   }
 
  private:
-  friend World build_world(const Scene& scene, std::string_view variant);
+  friend World build_world(const Scene& scene, std::string_view variant,
+                           const WorldOptions& options);
 
+  /// A BVH node in 32 bytes: float bounds (rounded outwards, so a float box always
+  /// contains its double-precision contents) halve memory traffic during traversal.
   struct Node {
-    Eigen::Vector3d min = Eigen::Vector3d::Zero();
-    Eigen::Vector3d max = Eigen::Vector3d::Zero();
+    std::array<float, 3> min{};
+    std::array<float, 3> max{};
     int first = 0;  ///< leaf: first primitive; inner: index of the left child (right = +1)
     int count = 0;  ///< primitives in a leaf, 0 for an inner node
   };
 
+  /// Light map of one face: nu x nv samples at cell centres, row-major from `offset`.
+  struct FaceMap {
+    int nu = 0;
+    int nv = 0;
+    std::size_t offset = 0;
+  };
+
   void build_bvh();
+  void bake_lightmaps(const WorldOptions& options);
   /// Index of the nearest primitive hit in (t_min, t_max) and its distance in `t`, or -1.
   int closest(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min, double& t,
               bool skip_windows) const;
@@ -122,9 +146,11 @@ class World {
   std::vector<std::shared_ptr<const Texture>> textures_;  ///< one per scene material
   std::vector<std::string> object_names_;
   Lighting lighting_;
+  std::vector<std::array<FaceMap, 6>> face_maps_;  ///< per primitive, per face
+  std::vector<Eigen::Vector3f> lightmap_;          ///< linear RGB irradiance samples
 };
 
 /// The world of `variant` of `scene` (throws SceneError for an unknown variant).
-World build_world(const Scene& scene, std::string_view variant);
+World build_world(const Scene& scene, std::string_view variant, const WorldOptions& options = {});
 
 }  // namespace patrol::sim

@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <vector>
 
 namespace patrol::sim {
 namespace {
@@ -139,6 +140,43 @@ TEST(RayCylinder, CapInsideAndTiltedAxis) {
   ASSERT_TRUE(t);
   EXPECT_NEAR(*t, 4.5, kTol);
   EXPECT_FALSE(intersect(lying, {1.1, 0, 5}, {0, 0, -1}, 0.0, kInf));  // past its end
+}
+
+TEST(SurfacePoint, InvertsDescribeHitOnEveryShapeAndFace) {
+  // Rays from many directions at a turned box, a tilted quad and a tilted cylinder: the
+  // point and outward normal rebuilt from (face, uv) are the hit's.
+  std::vector<Primitive> prims = {make(Shape::box, {0.3, -0.2, 1.0}, {0.4, 0.7, 0.25}, 0.6),
+                                  make(Shape::quad, {0.0, 0.5, 1.0}, {0.8, 0.3, 0.0}, -1.1),
+                                  make(Shape::cylinder, {-0.2, 0.1, 0.8}, {0.35, 0.35, 0.6}, 0.4)};
+  prims[1].rotation =
+      prims[1].rotation * Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  prims[2].rotation =
+      prims[2].rotation * Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  for (const Primitive& prim : prims) {
+    std::vector<int> faces_seen(static_cast<std::size_t>(face_count(prim.shape)), 0);
+    for (int i = 0; i < 400; ++i) {
+      // Origins on a sphere of radius 4 around the primitive, aimed near its centre.
+      const double a = 0.37 * i, b = std::acos(1.0 - 2.0 * (i + 0.5) / 400.0);
+      const Eigen::Vector3d o =
+          prim.centre +
+          4.0 * Eigen::Vector3d(std::cos(a) * std::sin(b), std::sin(a) * std::sin(b), std::cos(b));
+      const Eigen::Vector3d target =
+          prim.centre + 0.2 * Eigen::Vector3d(std::sin(1.3 * i), std::cos(0.7 * i), 0.0);
+      const Eigen::Vector3d d = (target - o).normalized();
+      const auto t = intersect(prim, o, d, 0.0, kInf);
+      if (!t) continue;
+      const LocalHit h = describe_hit(prim, o, d, *t);
+      ASSERT_GE(h.face, 0);
+      ASSERT_LT(h.face, face_count(prim.shape));
+      ++faces_seen[static_cast<std::size_t>(h.face)];
+      EXPECT_NEAR((face_size(prim, h.face) - h.face_size).norm(), 0.0, kTol);
+      const auto [p, n] = surface_point(prim, h.face, h.uv);
+      EXPECT_NEAR((p - (o + *t * d)).norm(), 0.0, kTol) << "shape " << int(prim.shape);
+      // From outside the outward normal is the one facing the ray (quad: the side hit).
+      EXPECT_NEAR((n - h.normal).norm(), 0.0, kTol) << "shape " << int(prim.shape);
+    }
+    for (const int seen : faces_seen) EXPECT_GT(seen, 0) << "shape " << int(prim.shape);
+  }
 }
 
 TEST(OrientedBox, ContainsAndBounds) {

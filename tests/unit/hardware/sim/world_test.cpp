@@ -246,6 +246,47 @@ TEST(World, PointLightLambertAndShadow) {
   EXPECT_GT(world.irradiance({6, 0, 0}, n, false).x(), 0.2);
 }
 
+TEST(World, BakedIrradianceInterpolatesTheExactOne) {
+  json doc = base_scene();
+  doc.erase("variants");
+  doc["objects"] = json::parse(R"([
+    {"name": "floor", "material": "grey",
+     "primitives": [{"type": "quad", "centre": [0, 0, 0], "size": [6, 6], "normal": [0, 0, 1]}]},
+    {"name": "crate", "material": "grey",
+     "primitives": [{"type": "box", "centre": [1, 1, 0.5], "size": [0.6, 0.4, 1.0], "rpy_deg": [0, 0, 30]}]}
+  ])");
+  doc["lighting"] = json::parse(R"({"ambient": 0.1,
+    "lights": [{"type": "point", "position": [-1, -1, 2.5], "intensity": 2.0, "falloff_m": 3.0}]})");
+  WorldOptions options;
+  options.shadows = false;  // a smooth field: interpolation error only
+  const World world = build_world(parse_scene(doc, "w"), "reference", options);
+  Rng rng(3);
+  int tested = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Vector3d o(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0.2, 2.5));
+    const Eigen::Vector3d d =
+        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    const auto hit = world.cast(o, d, 20.0);
+    if (!hit) continue;
+    const Primitive& p = world.primitives()[static_cast<std::size_t>(hit->primitive)];
+    const LocalHit local = describe_hit(p, o, d, hit->distance);
+    // Outward normal: the light map stores the outside of every face.
+    const Eigen::Vector3d n = surface_point(p, local.face, local.uv).second;
+    const Eigen::Vector3d exact = world.irradiance(hit->point, n, false);
+    const Eigen::Vector3d baked = world.baked_irradiance(hit->primitive, local);
+    // Inside a face, bilinear interpolation on h = 5 cm cells errs by about h^2/8 |E''|;
+    // |E''| / E < ~2 /m^2 at >= 2 m from the light: 0.06%, bounded at 0.1%. Within half a
+    // cell of a face border the map holds the border cell's value (clamped), an error of
+    // up to h/2 |E'|, with |E'| / E < ~1.2 /m here: 3%.
+    const double h = options.lightmap_cell_m;
+    const bool border =
+        local.uv.minCoeff() < h / 2 || (local.face_size - local.uv).minCoeff() < h / 2;
+    EXPECT_NEAR(baked.x(), exact.x(), (border ? 0.03 : 1e-3) * exact.x()) << hit->point.transpose();
+    ++tested;
+  }
+  EXPECT_GT(tested, 400);  // about half the random rays point at the floor or the crate
+}
+
 TEST(World, ObjectIdsStableAcrossVariants) {
   const Scene scene = parse_scene(base_scene(), "w");
   const World ref = build_world(scene, "reference");
