@@ -26,6 +26,8 @@ include(cmake/PatrolWarnings.cmake)
 
 add_subdirectory(core)
 add_subdirectory(hardware)
+add_subdirectory(storage)
+add_subdirectory(daemon)
 
 if(PATROL_BUILD_TESTS)
   enable_testing()

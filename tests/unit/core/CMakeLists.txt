@@ -1,3 +1,16 @@
 patrol_unit_test(test_point_cloud cloud/point_cloud_test.cpp LIBS patrol_core)
+patrol_unit_test(test_ply cloud/ply_test.cpp LIBS patrol_core)
 patrol_unit_test(test_illumination colour/illumination_test.cpp LIBS patrol_core)
 patrol_unit_test(test_pinhole_camera camera/pinhole_camera_test.cpp LIBS patrol_core)
+patrol_unit_test(test_ndt_build ndt/ndt_build_test.cpp LIBS patrol_core)
+patrol_unit_test(test_colour_ndt ndt/colour_ndt_test.cpp LIBS patrol_core)
+patrol_unit_test(test_ndt_serialisation ndt/ndt_serialisation_test.cpp LIBS patrol_core Boost::headers)
+patrol_unit_test(test_depth_interpolation depth/depth_interpolation_test.cpp LIBS patrol_core)
+patrol_unit_test(test_rigid_fit registration/rigid_fit_test.cpp LIBS patrol_core)
+patrol_unit_test(test_matching registration/matching_test.cpp LIBS patrol_core)
+patrol_unit_test(test_living_room_registration registration/living_room_registration_test.cpp
+  LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_living_room_depth depth/living_room_depth_test.cpp
+  LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_registration registration/registration_test.cpp
+  LIBS patrol_core opencv_imgcodecs)
