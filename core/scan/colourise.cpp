@@ -105,6 +105,7 @@ void laser_points(const RawScan& raw, const Calibration& calib, const ColouriseP
                   std::vector<Eigen::Vector3d>& points, std::vector<float>& object_ids,
                   bool& has_ground_truth, ColouriseStats& stats) {
   for (const RawSweep& sweep : raw.sweeps) {
+    const std::size_t before = points.size();
     for (const LaserLine& line : sweep.lines) {
       assert(line.valid());
       ++stats.lines;
@@ -127,6 +128,7 @@ void laser_points(const RawScan& raw, const Calibration& calib, const ColouriseP
                                                     : static_cast<float>(line.object_id[i]));
       }
     }
+    stats.points_per_sweep.push_back(points.size() - before);
   }
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstddef>
+#include <vector>
 
 #include "core/scan/calibration.hpp"
 #include "core/scan/raw_scan.hpp"
@@ -40,13 +41,14 @@ struct ColouriseParams {
 
 /// What colourising did, so a caller can tell a good scan from a poor one.
 struct ColouriseStats {
-  std::size_t lines = 0;               ///< laser lines in the raw scan
-  std::size_t lines_without_tilt = 0;  ///< lines dropped: no pan-tilt position around them
-  std::size_t returns = 0;             ///< beams with a range
-  std::size_t points = 0;              ///< points in the scan
-  std::size_t coloured = 0;            ///< points with a colour
-  std::size_t occluded = 0;            ///< in some image, but hidden from the camera in all
-  std::size_t outside_images = 0;      ///< in no image at all
+  std::size_t lines = 0;                      ///< laser lines in the raw scan
+  std::size_t lines_without_tilt = 0;         ///< lines dropped: no pan-tilt position around them
+  std::size_t returns = 0;                    ///< beams with a range
+  std::size_t points = 0;                     ///< points in the scan
+  std::size_t coloured = 0;                   ///< points with a colour
+  std::size_t occluded = 0;                   ///< in some image, but hidden from the camera in all
+  std::size_t outside_images = 0;             ///< in no image at all
+  std::vector<std::size_t> points_per_sweep;  ///< laser points made from each sweep
 };
 
 struct ColouriseResult {

@@ -56,12 +56,16 @@ Progress::Progress(std::string label, int total)
       tty_(::isatty(STDOUT_FILENO) != 0),
       start_(std::chrono::steady_clock::now()) {}
 
-Progress::~Progress() {
-  if (tty_) std::printf("\n");
+Progress::~Progress() { finish(); }
+
+void Progress::finish() {
+  if (drawn_) std::printf("\n");
+  drawn_ = false;
 }
 
 void Progress::update(int done, std::string_view detail) {
   if (!tty_) return;
+  drawn_ = true;
   const double elapsed =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const int width = 30;

@@ -39,11 +39,14 @@ class Progress {
   Progress(const Progress&) = delete;
   Progress& operator=(const Progress&) = delete;
   void update(int done, std::string_view detail = {});
+  /// Ends the display line, so what is printed next starts on a line of its own.
+  void finish();
 
  private:
   std::string label_;
   int total_;
   bool tty_;
+  bool drawn_ = false;
   std::chrono::steady_clock::time_point start_;
 };
 
@@ -53,5 +56,6 @@ int sim_render(const std::vector<std::string>& args);
 int scan_colourise(const std::vector<std::string>& args);
 int dataset_import_rgbd(const std::vector<std::string>& args);
 int dataset_check(const std::vector<std::string>& args);
+int cloud_render(const std::vector<std::string>& args);
 
 }  // namespace patrol::cli

@@ -57,6 +57,7 @@ int dataset_check(const std::vector<std::string>& args) {
     images += raw.images.size() + (raw.rgbd ? 1 : 0);
     progress.update(static_cast<int>(k + 1), raw.id);
   }
+  progress.finish();
   std::cout << dir << ": " << reader.size() << " scans, " << lines << " laser lines, " << images
             << " images: valid\n";
   return 0;

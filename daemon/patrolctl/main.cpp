@@ -23,6 +23,7 @@ const std::map<std::string, Entry>& commands() {
       {"scan colourise", {scan_colourise, "write the coloured cloud of one scan as PLY"}},
       {"dataset import-rgbd", {dataset_import_rgbd, "import a folder of RGB-D frames"}},
       {"dataset check", {dataset_check, "read and validate every scan of a dataset"}},
+      {"cloud render", {cloud_render, "draw a PLY cloud as a PNG (oblique or top view)"}},
   };
   return table;
 }

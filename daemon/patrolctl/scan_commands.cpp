@@ -57,11 +57,15 @@ int scan_colourise(const std::vector<std::string>& args) {
   const ColouriseStats& s = r.stats;
   const double coloured =
       s.points ? 100.0 * static_cast<double>(s.coloured) / static_cast<double>(s.points) : 0.0;
-  std::cout << "scan " << raw.id << ": " << s.points << " points (" << s.lines << " lines, "
-            << s.lines_without_tilt << " without tilt), " << s.coloured << " coloured (" << coloured
-            << " %), " << s.occluded << " hidden from the camera, " << s.outside_images
-            << " outside every image; colourised in " << ms << " ms; wrote " << cloud.size()
-            << " points to " << out << "\n";
+  std::string per_sweep;
+  for (std::size_t n : s.points_per_sweep)
+    per_sweep += (per_sweep.empty() ? "" : " + ") + std::to_string(n);
+  if (!per_sweep.empty()) per_sweep = " = " + per_sweep + " per sweep";
+  std::cout << "scan " << raw.id << ": " << s.points << " points" << per_sweep << " (" << s.lines
+            << " lines, " << s.lines_without_tilt << " without tilt), " << s.coloured
+            << " coloured (" << coloured << " %), " << s.occluded << " hidden from the camera, "
+            << s.outside_images << " outside every image; colourised in " << ms << " ms; wrote "
+            << cloud.size() << " points to " << out << "\n";
   return 0;
 }
 

@@ -121,7 +121,8 @@ int sim_record(const std::vector<std::string>& args) {
                   raw.images.size(), rig.clock().now_s() - raw.stamp_s, seconds_since(t0));
     }
   }
-  std::printf("\nrecorded %zu poses into %s in %.1f s\n", writer.size(), out.c_str(),
+  progress.finish();
+  std::printf("recorded %zu poses into %s in %.1f s\n", writer.size(), out.c_str(),
               seconds_since(t_all));
   return 0;
 }

@@ -58,7 +58,14 @@ TEST(StopAcquisition, BoxRoomReproducesItsPlanesWithinNoise) {
     EXPECT_NEAR(static_cast<double>(s.lines.size()), 132.0, 2.0);
   EXPECT_GT(rig.clock().now_s() - r.raw.stamp_s, 3 * 7.05);
   EXPECT_EQ(r.result.stats.lines_without_tilt, 0U);
-  EXPECT_GT(scan.points.size(), 3U * 40000U);  // tens of thousands per sweep; all hit a wall
+  // Tens of thousands per sweep: every beam of every line meets a wall within 8 m.
+  ASSERT_EQ(r.result.stats.points_per_sweep.size(), 3U);
+  std::size_t total = 0;
+  for (std::size_t k = 0; k < 3; ++k) {
+    EXPECT_EQ(r.result.stats.points_per_sweep[k], r.raw.sweeps[k].lines.size() * 401U);
+    total += r.result.stats.points_per_sweep[k];
+  }
+  EXPECT_EQ(total, scan.points.size());
 
   struct Acc {
     double sum = 0.0, sum2 = 0.0, max = 0.0;
