@@ -10,3 +10,8 @@ patrol_unit_test(test_dataset dataset/dataset_test.cpp LIBS patrol_dataset openc
 patrol_unit_test(test_sim_geometry sim/geometry_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_scene sim/scene_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_world sim/world_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_stop_acquisition acquisition/stop_acquisition_test.cpp
+  LIBS patrol_sim_devices nlohmann_json::nlohmann_json)
+patrol_unit_test(test_sim_pan_tilt sim/devices/sim_pan_tilt_test.cpp LIBS patrol_sim_devices)
+patrol_unit_test(test_sim_rig sim/devices/sim_rig_test.cpp
+  LIBS patrol_sim_devices nlohmann_json::nlohmann_json)
