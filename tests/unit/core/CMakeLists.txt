@@ -10,3 +10,5 @@ patrol_unit_test(test_living_room_depth depth/living_room_depth_test.cpp
   LIBS patrol_core opencv_imgcodecs)
 patrol_unit_test(test_registration registration/registration_test.cpp
   LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_scan_features features/scan_features_test.cpp
+  LIBS patrol_core opencv_imgcodecs)

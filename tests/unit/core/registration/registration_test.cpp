@@ -86,6 +86,38 @@ TEST(Registration, BlankOrUnrelatedSceneIsNotTrusted) {
   EXPECT_EQ(r0.reason, RegistrationFailure::kNoReference);
 }
 
+TEST(Registration, PairwiseFromAnOdometryPriorAsInTheTour) {
+  // Sec. III-B end: in the tour each scan is registered to the previous from odometry.
+  // The prior: the reference pose of frame 5 in frame 4, off by 15 cm and 3 degrees.
+  FeatureParams fp;
+  fp.contrast_threshold = 0.02;  // 640x480 frames, see living_room_registration_test
+  const Scan a = testdata::living_room_frame(5), b = testdata::living_room_frame(4);
+  const ScanFeatures fa = extract_features(a, fp);
+  const ReferenceScan ref{extract_features(b, fp), b.points};
+  const auto poses = testdata::living_room_poses();
+  const Transform T_true = poses[3].inverse() * poses[4];
+  Transform prior = T_true;
+  prior.translation() += Eigen::Vector3d(0.1, 0.0, -0.11);
+  prior.linear() = prior.linear() * Eigen::AngleAxisd(0.052, Eigen::Vector3d::UnitY()).matrix();
+  for (const PoseEstimator est :
+       {PoseEstimator::kTrimmedSvd, PoseEstimator::kRansacThenTrimmedSvd}) {
+    RegistrationParams params;
+    params.estimator = est;
+    const RegistrationResult r = register_pair(fa, a.points, ref, params, prior);
+    const Transform E = T_true.inverse() * r.T_ref_current;
+    const double dr = Eigen::AngleAxisd(E.linear()).angle() * 180.0 / M_PI;
+    std::printf("from prior, %s: %s, %.3f m %.2f deg (%s)\n",
+                est == PoseEstimator::kTrimmedSvd ? "trimmed SVD" : "RANSAC + trimmed SVD",
+                r.trusted ? "trusted" : "NOT trusted", E.translation().norm(), dr,
+                r.explanation.c_str());
+    EXPECT_TRUE(r.trusted) << r.explanation;
+    // The reference poses are good to ~10 cm / 2 deg (README); the result must be within.
+    EXPECT_LT(E.translation().norm(), 0.10);
+    EXPECT_LT(dr, 2.0);
+    EXPECT_TRUE(r.evidence.svd_converged);
+  }
+}
+
 TEST(SimilarityIndex, PicksTheRightScanAmongMany) {
   // 300 reference scans of 150 random SIFT-like descriptors each (non-negative, unit norm
   // x 512 as SIFT's); the query is scan 137 seen again: 60% of its descriptors with
