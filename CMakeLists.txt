@@ -25,6 +25,9 @@ find_package(Threads REQUIRED)
 include(cmake/PatrolWarnings.cmake)
 
 add_subdirectory(core)
+add_subdirectory(hardware)
+add_subdirectory(storage)
+add_subdirectory(daemon)
 
 if(PATROL_BUILD_TESTS)
   enable_testing()
