@@ -1,1 +1,1 @@
-target_sources(patrol_core PRIVATE point_cloud.cpp ply.cpp transform.cpp)
+target_sources(patrol_core PRIVATE point_cloud.cpp ply.cpp transform.cpp voxel_filter.cpp)

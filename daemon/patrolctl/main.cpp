@@ -23,6 +23,9 @@ const std::map<std::string, Entry>& commands() {
       {"scan colourise", {scan_colourise, "write the coloured cloud of one scan as PLY"}},
       {"dataset import-rgbd", {dataset_import_rgbd, "import a folder of RGB-D frames"}},
       {"dataset check", {dataset_check, "read and validate every scan of a dataset"}},
+      {"model build", {model_build, "build the reference model of a recorded tour"}},
+      {"register",
+       {register_scans, "register every scan of a dataset against a model, no pose estimate"}},
   };
   return table;
 }
@@ -41,15 +44,21 @@ int main(int argc, char** argv) {
     print_commands(args.empty() ? std::cerr : std::cout);
     return args.empty() ? 2 : 0;
   }
-  const std::string name = args.size() >= 2 ? args[0] + " " + args[1] : args[0];
-  const auto it = commands().find(name);
+  // "<group> <command>", or a command of one word ("register").
+  std::string name = args.size() >= 2 ? args[0] + " " + args[1] : args[0];
+  auto it = commands().find(name);
+  if (it == commands().end() && commands().count(args[0]) != 0) {
+    name = args[0];
+    it = commands().find(name);
+  }
+  const std::size_t words = name.find(' ') == std::string::npos ? 1 : 2;
   if (it == commands().end()) {
     std::cerr << "patrolctl: unknown command '" << name << "'\n";
     print_commands(std::cerr);
     return 2;
   }
   try {
-    return it->second.run({args.begin() + 2, args.end()});
+    return it->second.run({args.begin() + static_cast<std::ptrdiff_t>(words), args.end()});
   } catch (const patrol::cli::UsageError& e) {
     std::cerr << "patrolctl " << name << ": " << e.what() << "\n";
     return 2;

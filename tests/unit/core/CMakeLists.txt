@@ -16,3 +16,8 @@ patrol_unit_test(test_registration registration/registration_test.cpp
   LIBS patrol_core opencv_imgcodecs)
 patrol_unit_test(test_scan_features features/scan_features_test.cpp
   LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_voxel_filter cloud/voxel_filter_test.cpp LIBS patrol_core)
+patrol_unit_test(test_model_builder model/model_builder_test.cpp
+  LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_model_serialisation model/model_serialisation_test.cpp
+  LIBS patrol_core opencv_imgcodecs)

@@ -1,0 +1,3 @@
+target_sources(patrol_core PRIVATE byte_io.cpp)
+#boost / crc.hpp for the checksum(header - only).
+    target_link_libraries(patrol_core PRIVATE Boost::headers)
