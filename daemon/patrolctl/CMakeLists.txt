@@ -1,8 +1,9 @@
 add_executable(patrolctl main.cpp cli.cpp cloud_commands.cpp dataset_commands.cpp db_commands.cpp
-  scan_commands.cpp)
+  model_commands.cpp scan_commands.cpp)
 target_include_directories(patrolctl PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(patrolctl PRIVATE patrol_dataset patrol_storage patrol_core
-  Boost::program_options opencv_imgproc opencv_imgcodecs patrol_warnings)
+  Boost::program_options nlohmann_json::nlohmann_json opencv_imgproc opencv_imgcodecs
+  patrol_warnings)
 if(TARGET patrol_sim_devices)
   target_sources(patrolctl PRIVATE sim_commands.cpp)
   target_link_libraries(patrolctl PRIVATE patrol_sim_devices patrol_hardware opencv_imgcodecs)
