@@ -28,13 +28,17 @@ void NdtScores::resize(std::size_t n) {
 
 ColourNdt::Component ColourNdt::make_component(const Eigen::Vector3f& mean,
                                                const Eigen::Matrix3f& cov, double floor_variance) {
-  // Decomposed in double: the thin axis of a plane is ~1e-4 of the others.
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov.cast<double>());
+  // Decomposed in double: the thin axis of a plane is ~1e-4 of the others. The closed
+  // form for 3x3 is ~10x faster than the iterative solver and, in double, accurate to
+  // far below the noise floor.
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(cov.cast<double>());
   const Eigen::Vector3d lambda = es.eigenvalues();
   Component c;
-  c.mean = mean;
-  c.axes = es.eigenvectors().transpose().cast<float>();
-  c.inv_lambda = lambda.cwiseInverse().cast<float>();
+  c.mean << mean, 0.0F;
+  c.axes.setZero();
+  c.axes.topLeftCorner<3, 3>() = es.eigenvectors().transpose().cast<float>();
+  c.inv_lambda << lambda.cwiseInverse().cast<float>(), 0.0F;
   // Support half-width (ScoreDistance::kOutsideSupport) from the variance beyond the
   // noise floor, s^2 = lambda - floor^2 (the floor is noise, not extent). A uniform
   // interval has half-width sqrt(3) s, but when two eigenvalues are (nearly) equal their
@@ -42,7 +46,11 @@ ColourNdt::Component ColourNdt::make_component(const Eigen::Vector3f& mean,
   // corners, sqrt(6) s from the centre, would poke out of a sqrt(3) s box. sqrt(6) s
   // covers a uniform rectangle of any in-plane orientation, at the price of reaching up
   // to 1.4x beyond a rectangle's true edge (inside a neighbour cell's own support).
-  c.half_width = (6.0 * (lambda.array() - floor_variance).max(0.0)).sqrt().matrix().cast<float>();
+  const Eigen::Vector3f h =
+      (6.0 * (lambda.array() - floor_variance).max(0.0)).sqrt().matrix().cast<float>();
+  c.half_width << h, 0.0F;
+  c.reach = h.norm();
+  c.sqrt_lambda_max = static_cast<float>(std::sqrt(lambda.maxCoeff()));
   return c;
 }
 
@@ -52,70 +60,31 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
       inv_cell_size_(static_cast<float>(1.0 / params.cell_size)) {
   const double spatial_floor = params_.spatial_noise_sigma * params_.spatial_noise_sigma;
   const double colour_floor = params_.colour_noise_sigma * params_.colour_noise_sigma;
-  query_gaussians_.reserve(gaussians_.size());
-  for (const NdtGaussian& g : gaussians_) {
-    QueryGaussian qg;
-    qg.spatial = make_component(g.mean, g.covariance, spatial_floor);
+  spatial_.reserve(gaussians_.size());
+  colour_.resize(gaussians_.size());
+  coloured_.resize(gaussians_.size(), 0);
+  for (std::size_t i = 0; i < gaussians_.size(); ++i) {
+    const NdtGaussian& g = gaussians_[i];
+    spatial_.push_back(make_component(g.mean, g.covariance, spatial_floor));
     if (g.has_colour()) {
-      qg.colour = make_component(g.colour_mean, g.colour_covariance, colour_floor);
-      qg.has_colour = true;
+      colour_[i] = make_component(g.colour_mean, g.colour_covariance, colour_floor);
+      coloured_[i] = 1;
       has_colour_ = true;
     }
-    query_gaussians_.push_back(qg);
   }
-
   // Cells: the Gaussians of one cell are consecutive.
-  std::vector<std::pair<CellIndex, CellRange>> cells;
+  std::size_t cells = 0;
   for (std::size_t i = 0; i < gaussians_.size(); ++i) {
-    if (i == 0 || !(gaussians_[i].cell == gaussians_[i - 1].cell)) {
-      cells.push_back({gaussians_[i].cell, CellRange{static_cast<std::uint32_t>(i), 0}});
-    }
-    ++cells.back().second.count;
+    cells += i == 0 || !(gaussians_[i].cell == gaussians_[i - 1].cell) ? 1U : 0U;
   }
-  cell_count_ = cells.size();
-  cells_ = FlatCellMap<CellRange>(cells.size());
+  cells_ = FlatCellMap<CellRange>(cells);
   bool inserted = false;
-  for (const auto& [cell, range] : cells) cells_.find_or_insert(pack(cell), range, inserted);
-
-  // Query cells: every cell with Gaussians and its 26 neighbours, each with its candidate
-  // list precomputed, so that a query with neighbours costs one lookup, not 27.
-  std::vector<CellIndex> halo;
-  FlatCellMap<std::uint32_t> halo_index(27 * cells.size());
-  for (const auto& entry : cells) {
-    const CellIndex& c = entry.first;
-    for (int dx = -1; dx <= 1; ++dx) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dz = -1; dz <= 1; ++dz) {
-          const CellIndex n{c.x + dx, c.y + dy, c.z + dz};
-          if (!in_key_range(n)) continue;
-          halo_index.find_or_insert(pack(n), static_cast<std::uint32_t>(halo.size()), inserted);
-          if (inserted) halo.push_back(n);
-        }
-      }
-    }
+  for (std::size_t i = 0; i < gaussians_.size(); ++i) {
+    CellRange& r = cells_.find_or_insert(pack(gaussians_[i].cell),
+                                         CellRange{static_cast<std::uint32_t>(i), 0}, inserted);
+    ++r.count;
   }
-  query_cells_ = FlatCellMap<QueryCell>(halo.size());
-  const auto append = [&](const CellIndex& n) {
-    if (!in_key_range(n)) return;
-    const CellRange* r = cells_.find(pack(n));
-    if (r == nullptr) return;
-    for (std::uint32_t k = 0; k < r->count; ++k) candidates_.push_back(r->first + k);
-  };
-  for (const CellIndex& c : halo) {
-    QueryCell qc;
-    qc.offset = static_cast<std::uint32_t>(candidates_.size());
-    append(c);
-    qc.own = static_cast<std::uint32_t>(candidates_.size()) - qc.offset;
-    for (int dx = -1; dx <= 1; ++dx) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dz = -1; dz <= 1; ++dz) {
-          if (dx != 0 || dy != 0 || dz != 0) append(CellIndex{c.x + dx, c.y + dy, c.z + dz});
-        }
-      }
-    }
-    qc.all = static_cast<std::uint32_t>(candidates_.size()) - qc.offset;
-    query_cells_.find_or_insert(pack(c), qc, inserted);
-  }
+  cell_count_ = cells_.size();
 }
 
 std::optional<CellIndex> ColourNdt::cell_of(const Eigen::Vector3f& p) const {
@@ -147,29 +116,52 @@ namespace {
 // The squared distance of ScoreDistance: `support` 0 gives the Mahalanobis distance
 // (Eq. 6, 7), 1 discounts the support half-width along each principal axis.
 template <typename Component>
-float distance_sq(const Component& c, const Eigen::Vector3f& x, float support) {
-  const Eigen::Vector3f y = c.axes * (x - c.mean);
-  const Eigen::Vector3f u = (y.cwiseAbs() - support * c.half_width).cwiseMax(0.0F);
+[[gnu::always_inline]] inline float distance_sq(const Component& c, const Eigen::Vector4f& d,
+                                                float support) {
+  const Eigen::Vector4f y = c.axes * d;
+  const Eigen::Vector4f u = (y.cwiseAbs() - support * c.half_width).cwiseMax(0.0F);
   return u.cwiseProduct(u).dot(c.inv_lambda);
 }
 
 }  // namespace
 
-const ColourNdt::QueryCell* ColourNdt::find_query_cell(const Eigen::Vector3f& p) const {
-  const std::optional<CellIndex> c = cell_of(p);
-  return c ? query_cells_.find(pack(*c)) : nullptr;
+void ColourNdt::gather(const CellIndex& cell, int corner, NeighbourCandidates mode,
+                       Candidates& out) const {
+  out.count = 0;
+  const auto add = [&](int dx, int dy, int dz) {
+    const CellIndex n{cell.x + dx, cell.y + dy, cell.z + dz};
+    if (!in_key_range(n)) return;
+    const CellRange* r = cells_.find(pack(n));
+    if (r != nullptr) out.ranges[static_cast<std::size_t>(out.count++)] = *r;
+  };
+  add(0, 0, 0);  // own cell first: it usually fits best and prunes the colour work
+  if (mode == NeighbourCandidates::kAll) {
+    for (int dx = -1; dx <= 1; ++dx) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dz = -1; dz <= 1; ++dz) {
+          if (dx != 0 || dy != 0 || dz != 0) add(dx, dy, dz);
+        }
+      }
+    }
+  } else if (mode == NeighbourCandidates::kNearCorner) {
+    const int sx = (corner & 1) != 0 ? 1 : -1;
+    const int sy = (corner & 2) != 0 ? 1 : -1;
+    const int sz = (corner & 4) != 0 ? 1 : -1;
+    for (int k = 1; k < 8; ++k)
+      add((k & 1) != 0 ? sx : 0, (k & 2) != 0 ? sy : 0, (k & 4) != 0 ? sz : 0);
+  }
 }
 
 NdtPointScore ColourNdt::score_in(const Eigen::Vector3f& p, const Rgb* colour,
-                                  const QueryCell* cell, const NdtQueryParams& q) const {
+                                  const Candidates& cand, const NdtQueryParams& q) const {
   NdtPointScore s{kNaN, kNaN, ScoreStatus::kNoModel, ScoreStatus::kNoModel};
-  const std::uint32_t n = cell == nullptr ? 0 : (q.neighbour_candidates ? cell->all : cell->own);
-  if (n == 0) return s;
+  if (cand.count == 0) return s;
 
   const float support = q.distance == ScoreDistance::kOutsideSupport ? 1.0F : 0.0F;
   const bool want_colour = colour != nullptr && has_colour_;
-  const Eigen::Vector3f c =
-      want_colour ? Eigen::Vector3f(colour->r, colour->g, colour->b) : Eigen::Vector3f::Zero();
+  const Eigen::Vector4f x(p.x(), p.y(), p.z(), 0.0F);
+  const Eigen::Vector4f c = want_colour ? Eigen::Vector4f(colour->r, colour->g, colour->b, 0.0F)
+                                        : Eigen::Vector4f::Zero();
   // Sec. V-A: the best-fitting sub-cell (largest exp(-d^2), i.e. smallest d^2) decides
   // the spatial score. Sec. V-B pairs the colour statistics with "the selected cell";
   // we select the sub-cell that best explains position and colour together (smallest
@@ -178,62 +170,110 @@ NdtPointScore ColourNdt::score_in(const Eigen::Vector3f& p, const Rgb* colour,
   // identical spatial Gaussians), and a coin flip between them would flag half of an
   // unchanged floor as a colour change. Since d_c^2 >= 0, a candidate whose d_s^2 alone
   // exceeds the best sum cannot win and its colour is not evaluated.
+  //
+  // A candidate only matters if its d_s^2 beats `bound` (best_joint >= best_spatial when
+  // colour is wanted). Since d_s^2 >= (|x - mu| - reach)^2 / lambda_max, a candidate
+  // farther than reach + sqrt(bound lambda_max) is skipped exactly, without its matrix.
   float best_spatial = kInf;
   float best_joint = kInf;
   float best_colour = kInf;
-  const std::uint32_t* ids = candidates_.data() + cell->offset;
-  for (std::uint32_t k = 0; k < n; ++k) {
-    const QueryGaussian& g = query_gaussians_[ids[k]];
-    const float ds = distance_sq(g.spatial, p, support);
-    best_spatial = std::min(best_spatial, ds);
-    if (want_colour && g.has_colour && ds < best_joint) {
-      const float dc = distance_sq(g.colour, c, support);
-      if (ds + dc < best_joint) {
-        best_joint = ds + dc;
-        best_colour = dc;
+  float sqrt_bound = kInf;
+  for (int r = 0; r < cand.count; ++r) {
+    const CellRange range = cand.ranges[static_cast<std::size_t>(r)];
+    for (std::uint32_t j = range.first; j < range.first + range.count; ++j) {
+      const Component& g = spatial_[j];
+      const Eigen::Vector4f d = x - g.mean;
+      const float t = support * g.reach + sqrt_bound * g.sqrt_lambda_max;
+      if (d.squaredNorm() > t * t) continue;
+      const float ds = distance_sq(g, d, support);
+      best_spatial = std::min(best_spatial, ds);
+      if (want_colour && ds < best_joint && coloured_[j] != 0) {
+        const float dc = distance_sq(colour_[j], c - colour_[j].mean, support);
+        if (ds + dc < best_joint) {
+          best_joint = ds + dc;
+          best_colour = dc;
+        }
       }
+      sqrt_bound =
+          std::sqrt(want_colour && has_colour_ ? std::max(best_joint, best_spatial) : best_spatial);
     }
   }
   // Score = 1 - exp(-d^2): Eq. 6 as printed is the likelihood of being explained.
-  s.spatial = -std::expm1(-best_spatial);
+  s.spatial = 1.0F - std::exp(-best_spatial);
   s.spatial_status = ScoreStatus::kScored;
   if (colour == nullptr) {
     s.colour_status = ScoreStatus::kNotColoured;
   } else if (best_colour == kInf) {
     s.colour_status = ScoreStatus::kNoColourModel;
   } else {
-    s.colour = -std::expm1(-best_colour);
+    s.colour = 1.0F - std::exp(-best_colour);
     s.colour_status = ScoreStatus::kScored;
   }
   return s;
 }
+
+namespace {
+
+// The cell of a finite point and which half of it the point is in along each axis.
+struct Location {
+  CellIndex cell;
+  int corner = 0;
+  bool valid = false;
+};
+
+[[gnu::always_inline]] inline Location locate(const Eigen::Vector3f& p, float inv_cell_size) {
+  const Eigen::Vector3f q = p * inv_cell_size;
+  constexpr auto kLimit = static_cast<float>(ndt_detail::kCellLimit);
+  Location l;
+  if (!(std::abs(q.x()) < kLimit && std::abs(q.y()) < kLimit && std::abs(q.z()) < kLimit)) {
+    return l;
+  }
+  const Eigen::Vector3f f(std::floor(q.x()), std::floor(q.y()), std::floor(q.z()));
+  l.cell = {static_cast<std::int32_t>(f.x()), static_cast<std::int32_t>(f.y()),
+            static_cast<std::int32_t>(f.z())};
+  const Eigen::Vector3f frac = q - f;
+  l.corner = (frac.x() >= 0.5F ? 1 : 0) | (frac.y() >= 0.5F ? 2 : 0) | (frac.z() >= 0.5F ? 4 : 0);
+  l.valid = true;
+  return l;
+}
+
+}  // namespace
 
 NdtPointScore ColourNdt::score(const Eigen::Vector3f& p, const Rgb* colour,
                                const NdtQueryParams& q) const {
   if (!p.allFinite()) {
     return {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint};
   }
-  return score_in(p, colour, find_query_cell(p), q);
+  Candidates cand;
+  const Location l = locate(p, inv_cell_size_);
+  if (l.valid) gather(l.cell, l.corner, q.neighbours, cand);
+  return score_in(p, colour, cand, q);
 }
 
 void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t last,
                       const NdtQueryParams& q, NdtScores& out) const {
   assert(first <= last && last <= cloud.size() && out.size() == cloud.size());
   const bool coloured = cloud.has_colour();
-  // Consecutive scan points mostly share a cell: look it up once for the run.
-  std::optional<CellIndex> last_cell;
-  const QueryCell* cell = nullptr;
+  const bool by_corner = q.neighbours == NeighbourCandidates::kNearCorner;
+  // Consecutive scan points mostly share a cell (and corner): gather its candidates once
+  // for the run.
+  Candidates cand;
+  Location last_location;
   for (std::size_t i = first; i < last; ++i) {
     const Eigen::Vector3f& p = cloud.positions[i];
     NdtPointScore s{kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint};
     if (p.allFinite()) {
-      const std::optional<CellIndex> c = cell_of(p);
-      if (c != last_cell) {
-        cell = c ? query_cells_.find(pack(*c)) : nullptr;
-        last_cell = c;
+      Location l = locate(p, inv_cell_size_);
+      if (!by_corner) l.corner = 0;
+      if (!l.valid) {
+        cand.count = 0;
+      } else if (!last_location.valid || !(l.cell == last_location.cell) ||
+                 l.corner != last_location.corner) {
+        gather(l.cell, l.corner, q.neighbours, cand);
       }
+      last_location = l;
       const Rgb* colour = coloured && cloud.colour_valid[i] != 0 ? &cloud.colours[i] : nullptr;
-      s = score_in(p, colour, cell, q);
+      s = score_in(p, colour, cand, q);
     }
     out.spatial[i] = s.spatial;
     out.colour[i] = s.colour;

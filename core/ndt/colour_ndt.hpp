@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -122,43 +123,40 @@ class ColourNdt {
 
  private:
   // One side (spatial or colour) of a Gaussian in the form the query wants: principal
-  // axes as rows, 1/eigenvalue, support half-width per axis (see ScoreDistance).
+  // axes as rows, 1/eigenvalue, support half-width per axis (see ScoreDistance). Padded
+  // to 4 lanes (the 4th is 0) so that Eigen evaluates it with SIMD.
   struct Component {
-    Eigen::Vector3f mean;
-    Eigen::Matrix3f axes;
-    Eigen::Vector3f inv_lambda;
-    Eigen::Vector3f half_width;
+    Eigen::Vector4f mean;
+    Eigen::Matrix4f axes;
+    Eigen::Vector4f inv_lambda;
+    Eigen::Vector4f half_width;
+    float reach = 0.0F;            // |half_width|: no support point is farther from the mean
+    float sqrt_lambda_max = 0.0F;  // d^2 >= (distance beyond reach)^2 / lambda_max
   };
-  struct QueryGaussian {
-    Component spatial;
-    Component colour;
-    bool has_colour = false;
-  };
-  // A cell that holds Gaussians or neighbours one that does: its candidates are
-  // candidates_[offset, offset + own) in the cell itself, then up to `all` with the
-  // neighbours'.
-  struct QueryCell {
-    std::uint32_t offset = 0;
-    std::uint32_t own = 0;
-    std::uint32_t all = 0;
-  };
+  // The Gaussians gaussians_[first, first + count) of one cell.
   struct CellRange {
     std::uint32_t first = 0;
     std::uint32_t count = 0;
   };
+  // The candidate Gaussians of a query point: the own cell's range first (if any).
+  struct Candidates {
+    std::array<CellRange, 27> ranges;
+    int count = 0;
+  };
 
   static Component make_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
                                   double floor_variance);
-  NdtPointScore score_in(const Eigen::Vector3f& p, const Rgb* colour, const QueryCell* cell,
+  // corner: bit k set when the point is in the upper half of its cell along axis k.
+  void gather(const CellIndex& cell, int corner, NeighbourCandidates mode, Candidates& out) const;
+  NdtPointScore score_in(const Eigen::Vector3f& p, const Rgb* colour, const Candidates& c,
                          const NdtQueryParams& q) const;
-  const QueryCell* find_query_cell(const Eigen::Vector3f& p) const;
 
   NdtParams params_;
   std::vector<NdtGaussian> gaussians_;
-  std::vector<QueryGaussian> query_gaussians_;
-  std::vector<std::uint32_t> candidates_;
+  std::vector<Component> spatial_;  // per Gaussian
+  std::vector<Component> colour_;   // per Gaussian, meaningful where coloured_
+  std::vector<std::uint8_t> coloured_;
   ndt_detail::FlatCellMap<CellRange> cells_;
-  ndt_detail::FlatCellMap<QueryCell> query_cells_;
   std::size_t cell_count_ = 0;
   bool has_colour_ = false;
   float inv_cell_size_ = 2.0F;

@@ -37,7 +37,8 @@ Eigen::Vector3d colour_of(Rgb c) { return {c.r * 1.0, c.g * 1.0, c.b * 1.0}; }
 // which no deviation is measurable, and the ratio cap keeps the float inverse well
 // conditioned on large cells where the floor is tiny against the extent.
 Eigen::Matrix3f regularise(const Eigen::Matrix3d& cov, double floor_variance, double max_ratio) {
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(cov);  // closed form: ~10x faster than iterating, ample in double
   Eigen::Vector3d lambda = es.eigenvalues().cwiseMax(floor_variance);
   lambda = lambda.cwiseMax(lambda.maxCoeff() / max_ratio);
   const Eigen::Matrix3d r = es.eigenvectors() * lambda.asDiagonal() * es.eigenvectors().transpose();
@@ -48,10 +49,10 @@ Eigen::Matrix3f regularise(const Eigen::Matrix3d& cov, double floor_variance, do
 
 // The Eq. 4 volume (spatial) or the largest eigenvalue (colour), read as a variance or a
 // deviation per SplitCriterion. Eigenvalues of a sample covariance are >= 0 up to
-// rounding; |.| as in Eq. 4.
-double volume(const Eigen::Vector3d& lambda, SplitCriterion c) {
-  const Eigen::Vector3d a = lambda.cwiseAbs();
-  return c == SplitCriterion::kVariance ? a.prod() : a.cwiseSqrt().prod();
+// rounding; |.| as in Eq. 4; sqrt(|l1 l2 l3|) = sqrt|l1| sqrt|l2| sqrt|l3|.
+double volume(const Eigen::Matrix3d& cov, SplitCriterion c) {
+  const double v = std::abs(cov.determinant());  // = |l1 l2 l3|
+  return c == SplitCriterion::kVariance ? v : std::sqrt(v);
 }
 double largest(const Eigen::Vector3d& lambda, SplitCriterion c) {
   const double a = lambda.cwiseAbs().maxCoeff();
@@ -72,24 +73,24 @@ class Fitter {
 
     // Sec. IV-A: split where the ellipsoid is voluminous (Eq. 4), at the plane through the
     // mean orthogonal to the largest eigenvector (Eq. 5), each side refitted.
-    if (params_.split) {
-      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m.cov);
-      if (volume(es.eigenvalues(), params_.split_criterion) > params_.split_threshold) {
-        if (!may_split) {
-          ++stats_.depth_limited;
-        } else {
-          const Eigen::Vector3d e = es.eigenvectors().col(2);  // ascending order
-          std::uint32_t* mid = std::partition(begin, end, [&](std::uint32_t i) {
-            return e.dot(cloud_.positions[i].cast<double>() - m.mean) < 0.0;
-          });
-          // "until too few points": a side below min_points could not get a Gaussian.
-          if (static_cast<std::size_t>(mid - begin) >= min &&
-              static_cast<std::size_t>(end - mid) >= min) {
-            ++stats_.spatial_splits;
-            fit(begin, mid, cell, depth + 1);
-            fit(mid, end, cell, depth + 1);
-            return;
-          }
+    // The product of the eigenvalues is the determinant: no decomposition unless we split.
+    if (params_.split && volume(m.cov, params_.split_criterion) > params_.split_threshold) {
+      if (!may_split) {
+        ++stats_.depth_limited;
+      } else {
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+        es.computeDirect(m.cov);
+        const Eigen::Vector3d e = es.eigenvectors().col(2);  // ascending order
+        std::uint32_t* mid = std::partition(begin, end, [&](std::uint32_t i) {
+          return e.dot(cloud_.positions[i].cast<double>() - m.mean) < 0.0;
+        });
+        // "until too few points": a side below min_points could not get a Gaussian.
+        if (static_cast<std::size_t>(mid - begin) >= min &&
+            static_cast<std::size_t>(end - mid) >= min) {
+          ++stats_.spatial_splits;
+          fit(begin, mid, cell, depth + 1);
+          fit(mid, end, cell, depth + 1);
+          return;
         }
       }
     }
@@ -97,7 +98,8 @@ class Fitter {
     // Sec. IV-C: split in colour space when the largest colour eigenvalue is large, the
     // same way (plane through the colour mean orthogonal to its largest eigenvector).
     if (use_colour_ && params_.colour_split && m.colour_count >= min) {
-      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m.colour_cov);
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+      es.computeDirect(m.colour_cov);
       if (largest(es.eigenvalues(), params_.colour_split_criterion) >
           params_.colour_split_threshold) {
         if (!may_split) {
@@ -234,6 +236,7 @@ void validate(const NdtParams& p) {
   require(known(p.split_criterion, 2) && known(p.colour_split_criterion, 2),
           "unknown SplitCriterion");
   require(known(p.query.distance, 2), "unknown ScoreDistance");
+  require(known(p.query.neighbours, 3), "unknown NeighbourCandidates");
 }
 
 NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params) {

@@ -30,14 +30,27 @@ enum class ScoreDistance : std::uint8_t {
   kOutsideSupport = 1,
 };
 
+/// Which cells' Gaussians are candidates for a query point (Sec. V keeps the best one).
+enum class NeighbourCandidates : std::uint8_t {
+  /// The point's own cell only: the paper's query.
+  kOwnCell = 0,
+  /// The own cell and the 7 neighbours that share its corner nearest to the point: the
+  /// cells whose border is within half a cell. A Gaussian of a farther neighbour is at
+  /// least half a cell away from the point, beyond its support (which reaches 0.21 cells
+  /// past its own cell for a filled planar cell), so it can only matter where the near
+  /// ones score worse than ~0.66 (docs/ndt.md measures the difference).
+  kNearCorner = 1,
+  /// The own cell and all 26 neighbours.
+  kAll = 2,
+};
+
 /// Options of the difference query (Sec. V); stored with the model as its defaults.
 struct NdtQueryParams {
-  /// Also try the Gaussians of the 26 neighbouring cells, so that a point just across
-  /// a cell border from the surface it belongs to is not flagged. Not in the paper (it
-  /// uses the point's own cell only).
-  bool neighbour_candidates = true;
+  /// Also try the Gaussians of neighbouring cells, so that a point just across a cell
+  /// border from the surface it belongs to is not flagged. Not in the paper.
+  NeighbourCandidates neighbours = NeighbourCandidates::kAll;
   /// See ScoreDistance: kOutsideSupport, since Eq. 6 as printed flags most points of an
-  /// unchanged plane (tests/unit/core/ndt/ndt_query_test.cpp measures both).
+  /// unchanged plane (tests/unit/core/ndt/colour_ndt_test.cpp measures both).
   ScoreDistance distance = ScoreDistance::kOutsideSupport;
 };
 

@@ -1,7 +1,7 @@
 // The byte form of a ColourNdt (docs/ndt.md, "Byte format"): little-endian, versioned,
 // CRC-32 over the payload.
 
-#include <Eigen/Eigenvalues>
+#include <Eigen/Cholesky>
 #include <bit>
 #include <boost/crc.hpp>
 #include <cmath>
@@ -90,8 +90,7 @@ std::uint32_t crc32(std::span<const std::uint8_t> bytes) {
 
 bool positive_definite(const Eigen::Matrix3f& m) {
   if (!m.allFinite()) return false;
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m.cast<double>(), Eigen::EigenvaluesOnly);
-  return es.eigenvalues().minCoeff() > 0.0;
+  return m.cast<double>().llt().info() == Eigen::Success;
 }
 
 }  // namespace
@@ -112,7 +111,7 @@ std::vector<std::uint8_t> ColourNdt::serialise() const {
   w.f64(p.spatial_noise_sigma);
   w.f64(p.colour_noise_sigma);
   w.f64(p.max_eigenvalue_ratio);
-  w.u8(p.query.neighbour_candidates ? 1 : 0);
+  w.u8(static_cast<std::uint8_t>(p.query.neighbours));
   w.u8(static_cast<std::uint8_t>(p.query.distance));
   w.u64(gaussians_.size());
   for (const NdtGaussian& g : gaussians_) {
@@ -183,7 +182,7 @@ ColourNdt ColourNdt::deserialise(std::span<const std::uint8_t> bytes) {
   p.spatial_noise_sigma = r.f64();
   p.colour_noise_sigma = r.f64();
   p.max_eigenvalue_ratio = r.f64();
-  p.query.neighbour_candidates = r.u8() != 0;
+  p.query.neighbours = static_cast<NeighbourCandidates>(r.u8());
   p.query.distance = static_cast<ScoreDistance>(r.u8());
   try {
     validate(p);

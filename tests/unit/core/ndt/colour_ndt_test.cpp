@@ -59,7 +59,7 @@ TEST(NdtQuery, PaperMahalanobisFlagsMostOfAnUnchangedPlane) {
   // from 1000 points (~0.005), three times over.
   std::mt19937 rng(12);
   const NdtBuildResult r = build_colour_ndt(floor_cloud(rng));
-  const NdtQueryParams paper{false, ScoreDistance::kMahalanobis};
+  const NdtQueryParams paper{NeighbourCandidates::kOwnCell, ScoreDistance::kMahalanobis};
   const PointCloud probes = floor_probes(rng, 0.5, 1.0, 0.0);  // the centre cell
   const NdtScores s = r.model.query(probes, paper);
   double mean = 0.0;
@@ -86,18 +86,25 @@ TEST(NdtQuery, CellBorderPointNeedsNeighbourCandidates) {
   ASSERT_EQ(*r.model.cell_of(probe), (CellIndex{1, 0, 0}));
   for (ScoreDistance d : {ScoreDistance::kOutsideSupport, ScoreDistance::kMahalanobis}) {
     // Own cell only: the wall's Gaussian is 0.445 m = 44 floor-sigmas away.
-    EXPECT_GT(r.model.score(probe, &kGrey, {false, d}).spatial, 0.999F);
+    EXPECT_GT(r.model.score(probe, &kGrey, {NeighbourCandidates::kOwnCell, d}).spatial, 0.999F);
   }
   // With neighbours the floor explains it: inside its support, d^2 ~ 0.
-  EXPECT_LT(r.model.score(probe, &kGrey, {true, ScoreDistance::kOutsideSupport}).spatial, 0.01F);
+  EXPECT_LT(
+      r.model.score(probe, &kGrey, {NeighbourCandidates::kAll, ScoreDistance::kOutsideSupport})
+          .spatial,
+      0.01F);
   // Eq. 6 as printed does not profit: the probe is ~1.75 sigma from the floor's mean
   // along x (0.255 m / 0.144 m), exp(-3.1) = 0.045, so it scores ~0.95 anyway.
-  EXPECT_GT(r.model.score(probe, &kGrey, {true, ScoreDistance::kMahalanobis}).spatial, 0.9F);
+  EXPECT_GT(r.model.score(probe, &kGrey, {NeighbourCandidates::kAll, ScoreDistance::kMahalanobis})
+                .spatial,
+            0.9F);
   // Beyond the floor in an empty cell there is no model without neighbours.
   const Eigen::Vector3f empty_cell(0.25F, 0.505F, 0.25F);
-  EXPECT_EQ(
-      r.model.score(empty_cell, &kGrey, {false, ScoreDistance::kOutsideSupport}).spatial_status,
-      ScoreStatus::kNoModel);
+  EXPECT_EQ(r.model
+                .score(empty_cell, &kGrey,
+                       {NeighbourCandidates::kOwnCell, ScoreDistance::kOutsideSupport})
+                .spatial_status,
+            ScoreStatus::kNoModel);
   EXPECT_LT(r.model.score(empty_cell, &kGrey).spatial, 0.01F);
   // Two cells away nothing is a candidate.
   EXPECT_EQ(r.model.score({0.25F, 1.2F, 0.25F}, &kGrey).spatial_status, ScoreStatus::kNoModel);

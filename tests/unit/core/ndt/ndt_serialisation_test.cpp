@@ -28,7 +28,7 @@ ColourNdt sample_model() {
   p.cell_size = 0.4;
   p.colour_split_criterion = SplitCriterion::kVariance;
   p.max_eigenvalue_ratio = 500.0;
-  p.query.neighbour_candidates = false;
+  p.query.neighbours = NeighbourCandidates::kNearCorner;
   return build_colour_ndt(cloud, p).model;
 }
 
@@ -54,7 +54,7 @@ TEST(NdtSerialisation, RoundTripIsExact) {
   EXPECT_EQ(back.params().cell_size, 0.4);
   EXPECT_EQ(back.params().colour_split_criterion, SplitCriterion::kVariance);
   EXPECT_EQ(back.params().max_eigenvalue_ratio, 500.0);
-  EXPECT_FALSE(back.params().query.neighbour_candidates);
+  EXPECT_EQ(back.params().query.neighbours, NeighbourCandidates::kNearCorner);
   EXPECT_EQ(back.cell_count(), model.cell_count());
   EXPECT_EQ(back.serialise(), bytes);
   // Compact: header + params + at most 100 bytes per Gaussian.
