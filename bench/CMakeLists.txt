@@ -1,1 +1,16 @@
 # Google Benchmark programs: run by hand (see docs/benchmarks.md), never by ctest.
+
+# bench_ndt: Colour 3D-NDT build/query throughput (docs/ndt.md). PCL is an optional peer
+# (scripts/install-deps.sh pcl); without it the Pcl* cases are simply absent.
+add_executable(bench_ndt bench_ndt.cpp)
+target_link_libraries(bench_ndt PRIVATE patrol_core benchmark::benchmark Threads::Threads
+  patrol_warnings)
+find_package(PCL 1.10 QUIET COMPONENTS common filters)
+if(PCL_FOUND)
+  target_compile_definitions(bench_ndt PRIVATE PATROL_HAVE_PCL)
+  target_include_directories(bench_ndt SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  target_link_libraries(bench_ndt PRIVATE ${PCL_LIBRARIES})
+  message(STATUS "bench_ndt: PCL ${PCL_VERSION} found, Pcl* peer cases enabled")
+else()
+  message(STATUS "bench_ndt: PCL not found, peer cases disabled")
+endif()
