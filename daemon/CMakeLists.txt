@@ -1,0 +1,2 @@
+add_subdirectory(webhooks)
+add_subdirectory(patrolctl)
