@@ -139,8 +139,10 @@ int thread_count(std::int64_t arg) {
 }
 
 // Runs body(first, last) over [0, n) split into `threads` ranges.
+// Not inlined, so that a profiler can single out the measured work
+// (valgrind --tool=callgrind --toggle-collect='*parallel_ranges*').
 template <typename Body>
-void parallel_ranges(std::size_t n, int threads, const Body& body) {
+[[gnu::noinline]] void parallel_ranges(std::size_t n, int threads, const Body& body) {
   if (threads == 1) {
     body(std::size_t{0}, n);
     return;
@@ -191,6 +193,18 @@ void NdtQuery(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(n));
   state.counters["threads"] = threads;
+  // The room is unchanged: most points should score low.
+  double spatial = 0.0;
+  double colour = 0.0;
+  std::size_t flagged = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    spatial += std::isnan(out.spatial[i]) ? 1.0 : static_cast<double>(out.spatial[i]);
+    colour += std::isnan(out.colour[i]) ? 1.0 : static_cast<double>(out.colour[i]);
+    flagged += out.spatial[i] > 0.5F || out.colour[i] > 0.5F ? 1U : 0U;
+  }
+  state.counters["mean_spatial"] = spatial / static_cast<double>(n);
+  state.counters["mean_colour"] = colour / static_cast<double>(n);
+  state.counters["flagged"] = static_cast<double>(flagged) / static_cast<double>(n);
 }
 
 #ifdef PATROL_HAVE_PCL

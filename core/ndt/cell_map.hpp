@@ -42,6 +42,12 @@ inline std::uint64_t pack(const CellIndex& c) {
   return (u(c.x) << (2 * kKeyBits)) | (u(c.y) << kKeyBits) | u(c.z);
 }
 
+/// floor(v) for |v| < 2^31, without the libm call x86-64 makes for std::floor below SSE4.1.
+inline std::int32_t floor_int(float v) {
+  const auto i = static_cast<std::int32_t>(v);  // rounds toward zero
+  return v < static_cast<float>(i) ? i - 1 : i;
+}
+
 /// The cell holding `p` (no value for non-finite or out-of-range coordinates).
 inline std::optional<CellIndex> cell_of(const Eigen::Vector3f& p, float inv_cell_size) {
   const Eigen::Vector3f q = p * inv_cell_size;
@@ -50,9 +56,7 @@ inline std::optional<CellIndex> cell_of(const Eigen::Vector3f& p, float inv_cell
   if (!(std::abs(q.x()) < kLimit && std::abs(q.y()) < kLimit && std::abs(q.z()) < kLimit)) {
     return std::nullopt;
   }
-  return CellIndex{static_cast<std::int32_t>(std::floor(q.x())),
-                   static_cast<std::int32_t>(std::floor(q.y())),
-                   static_cast<std::int32_t>(std::floor(q.z()))};
+  return CellIndex{floor_int(q.x()), floor_int(q.y()), floor_int(q.z())};
 }
 
 /// Open addressing with linear probing: one cache line per lookup in the common case,

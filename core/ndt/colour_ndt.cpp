@@ -1,5 +1,8 @@
+// The Colour 3D-NDT query (paper Sec. V): per-point spatial and colour difference scores.
+
 #include "core/ndt/colour_ndt.hpp"
 
+#include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cassert>
@@ -17,28 +20,44 @@ using ndt_detail::pack;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-}  // namespace
+// The query scores a batch of points against one Gaussian at a time, one point per SIMD
+// lane, through Eigen's packet layer (the primitives its own vectorised expressions are
+// made of: SSE, AVX or NEON as the build targets, scalar otherwise).
+namespace ei = Eigen::internal;
+using Packet = ei::packet_traits<float>::type;
+constexpr int kLanes = ei::packet_traits<float>::size;
+constexpr auto kLaneCount = static_cast<std::size_t>(kLanes);
+using Lanes = std::array<float, kLaneCount>;
 
-void NdtScores::resize(std::size_t n) {
-  spatial.resize(n, kNaN);
-  colour.resize(n, kNaN);
-  spatial_status.resize(n, ScoreStatus::kNoModel);
-  colour_status.resize(n, ScoreStatus::kNoModel);
-}
+// One side (spatial or colour) of a Gaussian in the form the query wants: the mean, the
+// principal axes as rows (ascending eigenvalues), 1/eigenvalue and the support
+// half-width per axis (see ScoreDistance). Stored as kValues consecutive packets, each
+// value repeated across the lanes.
+enum Value : std::size_t {
+  kMean = 0,        // 3 values
+  kAxes = 3,        // 9 values, row-major
+  kInvLambda = 12,  // 3 values
+  kHalfWidth = 15,  // 3 values
+  kValues = 18,
+};
+constexpr std::size_t kStride = kValues * kLaneCount;  // floats per component
 
-ColourNdt::Component ColourNdt::make_component(const Eigen::Vector3f& mean,
-                                               const Eigen::Matrix3f& cov, double floor_variance) {
+// What a cell's pruning bound needs of a component (ColourNdt::cell_bounds_).
+struct Extent {
+  Eigen::Vector3d half_size;  // of the axis-aligned box around the support, about the mean
+  double lambda_max = 0.0;
+};
+
+Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
+                        double floor_variance,
+                        std::vector<float, Eigen::aligned_allocator<float>>& out) {
   // Decomposed in double: the thin axis of a plane is ~1e-4 of the others. The closed
   // form for 3x3 is ~10x faster than the iterative solver and, in double, accurate to
   // far below the noise floor.
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
   es.computeDirect(cov.cast<double>());
   const Eigen::Vector3d lambda = es.eigenvalues();
-  Component c;
-  c.mean << mean, 0.0F;
-  c.axes.setZero();
-  c.axes.topLeftCorner<3, 3>() = es.eigenvectors().transpose().cast<float>();
-  c.inv_lambda << lambda.cwiseInverse().cast<float>(), 0.0F;
+  const Eigen::Matrix3f axes = es.eigenvectors().transpose().cast<float>();
   // Support half-width (ScoreDistance::kOutsideSupport) from the variance beyond the
   // noise floor, s^2 = lambda - floor^2 (the floor is noise, not extent). A uniform
   // interval has half-width sqrt(3) s, but when two eigenvalues are (nearly) equal their
@@ -48,10 +67,36 @@ ColourNdt::Component ColourNdt::make_component(const Eigen::Vector3f& mean,
   // to 1.4x beyond a rectangle's true edge (inside a neighbour cell's own support).
   const Eigen::Vector3f h =
       (6.0 * (lambda.array() - floor_variance).max(0.0)).sqrt().matrix().cast<float>();
-  c.half_width << h, 0.0F;
-  c.reach = h.norm();
-  c.sqrt_lambda_max = static_cast<float>(std::sqrt(lambda.maxCoeff()));
-  return c;
+  std::array<float, kValues> v{};
+  for (int k = 0; k < 3; ++k) {
+    const auto u = static_cast<std::size_t>(k);
+    v[kMean + u] = mean[k];
+    v[kInvLambda + u] = static_cast<float>(1.0 / lambda[k]);
+    v[kHalfWidth + u] = h[k];
+    for (int l = 0; l < 3; ++l) v[kAxes + 3 * u + static_cast<std::size_t>(l)] = axes(k, l);
+  }
+  for (float x : v) out.insert(out.end(), kLaneCount, x);
+  // The support box |axes y| <= h, seen along the world axes.
+  return {es.eigenvectors().cwiseAbs() * h.cast<double>(), lambda.maxCoeff()};
+}
+
+// Per cell with Gaussians, kCellValues packets: an axis-aligned box holding the support
+// of every spatial Gaussian of the cell, and 1 / the largest spatial eigenvalue among them.
+enum CellValue : std::size_t {
+  kBoxLow = 0,   // 3 values
+  kBoxHigh = 3,  // 3 values
+  kInvLambdaMax = 6,
+  kCellValues = 7,
+};
+constexpr std::size_t kCellStride = kCellValues * kLaneCount;
+
+}  // namespace
+
+void NdtScores::resize(std::size_t n) {
+  spatial.resize(n, kNaN);
+  colour.resize(n, kNaN);
+  spatial_status.resize(n, ScoreStatus::kNoModel);
+  colour_status.resize(n, ScoreStatus::kNoModel);
 }
 
 ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians)
@@ -60,30 +105,62 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
       inv_cell_size_(static_cast<float>(1.0 / params.cell_size)) {
   const double spatial_floor = params_.spatial_noise_sigma * params_.spatial_noise_sigma;
   const double colour_floor = params_.colour_noise_sigma * params_.colour_noise_sigma;
-  spatial_.reserve(gaussians_.size());
-  colour_.resize(gaussians_.size());
+  spatial_lanes_.reserve(gaussians_.size() * kStride);
+  colour_lanes_.reserve(gaussians_.size() * kStride);
   coloured_.resize(gaussians_.size(), 0);
-  for (std::size_t i = 0; i < gaussians_.size(); ++i) {
-    const NdtGaussian& g = gaussians_[i];
-    spatial_.push_back(make_component(g.mean, g.covariance, spatial_floor));
-    if (g.has_colour()) {
-      colour_[i] = make_component(g.colour_mean, g.colour_covariance, colour_floor);
-      coloured_[i] = 1;
-      has_colour_ = true;
-    }
-  }
   // Cells: the Gaussians of one cell are consecutive.
   std::size_t cells = 0;
   for (std::size_t i = 0; i < gaussians_.size(); ++i) {
     cells += i == 0 || !(gaussians_[i].cell == gaussians_[i - 1].cell) ? 1U : 0U;
   }
   cells_ = FlatCellMap<CellRange>(cells);
+  cell_bounds_.reserve(cells * kCellStride);
+  Eigen::AlignedBox3d box;
+  double lambda_max = 0.0;
+  const auto close_cell = [&] {
+    // Widened by a micrometre and a part in 1e6 of the coordinates, so that float
+    // rounding cannot make the box smaller than what it must hold.
+    const Eigen::Vector3d margin = Eigen::Vector3d::Constant(1e-6) +
+                                   1e-6 * box.min().cwiseAbs().cwiseMax(box.max().cwiseAbs());
+    const Eigen::Vector3d lo = box.min() - margin;
+    const Eigen::Vector3d hi = box.max() + margin;
+    std::array<float, kCellValues> v{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      v[kBoxLow + k] = static_cast<float>(lo[static_cast<int>(k)]);
+      v[kBoxHigh + k] = static_cast<float>(hi[static_cast<int>(k)]);
+    }
+    // Rounded down, so that the bound stays a bound.
+    v[kInvLambdaMax] = std::nextafter(static_cast<float>(1.0 / lambda_max), 0.0F);
+    for (float x : v) cell_bounds_.insert(cell_bounds_.end(), kLaneCount, x);
+  };
   bool inserted = false;
+  CellRange* range = nullptr;
   for (std::size_t i = 0; i < gaussians_.size(); ++i) {
-    CellRange& r = cells_.find_or_insert(pack(gaussians_[i].cell),
-                                         CellRange{static_cast<std::uint32_t>(i), 0}, inserted);
-    ++r.count;
+    const NdtGaussian& g = gaussians_[i];
+    if (range == nullptr || !(g.cell == gaussians_[i - 1].cell)) {
+      if (range != nullptr) close_cell();
+      const auto id = static_cast<std::uint32_t>(cells_.size());
+      range = &cells_.find_or_insert(pack(g.cell), CellRange{static_cast<std::uint32_t>(i), 0, id},
+                                     inserted);
+      assert(inserted);  // the order of gaussians() keeps a cell's Gaussians together
+      box.setEmpty();
+      lambda_max = 0.0;
+    }
+    ++range->count;
+    const Extent e = append_component(g.mean, g.covariance, spatial_floor, spatial_lanes_);
+    const Eigen::Vector3d m = g.mean.cast<double>();
+    box.extend(m - e.half_size);
+    box.extend(m + e.half_size);
+    lambda_max = std::max(lambda_max, e.lambda_max);
+    if (g.has_colour()) {
+      append_component(g.colour_mean, g.colour_covariance, colour_floor, colour_lanes_);
+      coloured_[i] = 1;
+      has_colour_ = true;
+    } else {
+      colour_lanes_.insert(colour_lanes_.end(), kStride, 0.0F);
+    }
   }
+  if (range != nullptr) close_cell();
   cell_count_ = cells_.size();
 }
 
@@ -113,17 +190,94 @@ std::optional<Eigen::AlignedBox3f> ColourNdt::bounds() const {
 
 namespace {
 
-// The squared distance of ScoreDistance: `support` 0 gives the Mahalanobis distance
-// (Eq. 6, 7), 1 discounts the support half-width along each principal axis.
-template <typename Component>
-[[gnu::always_inline]] inline float distance_sq(const Component& c, const Eigen::Vector4f& d,
-                                                float support) {
-  const Eigen::Vector4f y = c.axes * d;
-  const Eigen::Vector4f u = (y.cwiseAbs() - support * c.half_width).cwiseMax(0.0F);
-  return u.cwiseProduct(u).dot(c.inv_lambda);
+EIGEN_STRONG_INLINE Packet at(const float* component, std::size_t value) {
+  return ei::pload<Packet>(component + value * kLaneCount);
+}
+
+// One term of the squared distance of ScoreDistance per lane, along principal axis k,
+// for the offsets (dx, dy, dz) from the component's mean: of the Mahalanobis distance
+// (Eq. 6, 7), or with kSupport of the part of the offset beyond the support half-width
+// widened by `margin` (NdtQueryParams::support_tolerance).
+template <bool kSupport>
+EIGEN_STRONG_INLINE Packet term(const float* c, std::size_t k, const Packet& dx, const Packet& dy,
+                                const Packet& dz, const Packet& margin) {
+  const Packet y =
+      ei::padd(ei::padd(ei::pmul(at(c, kAxes + 3 * k), dx), ei::pmul(at(c, kAxes + 3 * k + 1), dy)),
+               ei::pmul(at(c, kAxes + 3 * k + 2), dz));
+  Packet u = y;
+  if constexpr (kSupport) {
+    u = ei::pmax(ei::psub(ei::psub(ei::pabs(y), at(c, kHalfWidth + k)), margin), ei::pzero(y));
+  }
+  return ei::pmul(ei::pmul(u, u), at(c, kInvLambda + k));
+}
+
+// Score = 1 - exp(-d^2) (Eq. 6 as printed is the likelihood of being explained); 1 for
+// d^2 = inf. In float, near 0 the score has steps of 6e-8 (1 - exp rounds there), far
+// below any threshold; -expm1(-d^2) would be exact but costs 5x Eigen's vectorised exp.
+EIGEN_STRONG_INLINE Packet score_of(const Packet& d2) {
+  return ei::psub(ei::pset1<Packet>(1.0F), ei::pexp(ei::pnegate(d2)));
 }
 
 }  // namespace
+
+// Points of one batch in structure-of-arrays form; lanes past `count` repeat the last
+// point, so that every lane computes something finite.
+struct ColourNdt::Batch {
+  alignas(sizeof(Packet)) Lanes x{};
+  alignas(sizeof(Packet)) Lanes y{};
+  alignas(sizeof(Packet)) Lanes z{};
+  alignas(sizeof(Packet)) Lanes r{};
+  alignas(sizeof(Packet)) Lanes g{};
+  alignas(sizeof(Packet)) Lanes b{};
+  alignas(sizeof(Packet)) Lanes coloured{};     ///< 1 where the point has a colour, else 0
+  std::array<std::size_t, kLaneCount> index{};  ///< into the cloud
+  int count = 0;
+  alignas(sizeof(Packet)) Lanes spatial_score{};  ///< out: from the best d_s^2
+  alignas(
+      sizeof(Packet)) Lanes colour_d2{};  ///< out: d_c^2 of the best joint candidate, inf if none
+  alignas(sizeof(Packet)) Lanes colour_score{};  ///< out: from colour_d2
+
+  void add(std::size_t i, const Eigen::Vector3f& p, const Rgb* c) {
+    const auto k = static_cast<std::size_t>(count++);
+    index[k] = i;
+    x[k] = p.x();
+    y[k] = p.y();
+    z[k] = p.z();
+    if (c != nullptr) {
+      coloured[k] = 1.0F;
+      r[k] = c->r;
+      g[k] = c->g;
+      b[k] = c->b;
+    } else {
+      coloured[k] = 0.0F;
+      r[k] = g[k] = b[k] = 0.0F;
+    }
+  }
+  void pad() {
+    const auto last = static_cast<std::size_t>(count - 1);
+    for (auto k = static_cast<std::size_t>(count); k < kLaneCount; ++k) {
+      x[k] = x[last];
+      y[k] = y[last];
+      z[k] = z[last];
+      r[k] = r[last];
+      g[k] = g[last];
+      b[k] = b[last];
+      coloured[k] = coloured[last];
+    }
+  }
+  NdtPointScore result(int lane) const {
+    const auto k = static_cast<std::size_t>(lane);
+    NdtPointScore s{spatial_score[k], kNaN, ScoreStatus::kScored, ScoreStatus::kScored};
+    if (coloured[k] == 0.0F) {
+      s.colour_status = ScoreStatus::kNotColoured;
+    } else if (colour_d2[k] == kInf) {
+      s.colour_status = ScoreStatus::kNoColourModel;
+    } else {
+      s.colour = colour_score[k];
+    }
+    return s;
+  }
+};
 
 void ColourNdt::gather(const CellIndex& cell, int corner, NeighbourCandidates mode,
                        Candidates& out) const {
@@ -134,7 +288,7 @@ void ColourNdt::gather(const CellIndex& cell, int corner, NeighbourCandidates mo
     const CellRange* r = cells_.find(pack(n));
     if (r != nullptr) out.ranges[static_cast<std::size_t>(out.count++)] = *r;
   };
-  add(0, 0, 0);  // own cell first: it usually fits best and prunes the colour work
+  add(0, 0, 0);  // own cell first: it usually fits best, and its bound prunes the rest
   if (mode == NeighbourCandidates::kAll) {
     for (int dx = -1; dx <= 1; ++dx) {
       for (int dy = -1; dy <= 1; ++dy) {
@@ -147,69 +301,111 @@ void ColourNdt::gather(const CellIndex& cell, int corner, NeighbourCandidates mo
     const int sx = (corner & 1) != 0 ? 1 : -1;
     const int sy = (corner & 2) != 0 ? 1 : -1;
     const int sz = (corner & 4) != 0 ? 1 : -1;
-    for (int k = 1; k < 8; ++k)
+    for (int k = 1; k < 8; ++k) {
       add((k & 1) != 0 ? sx : 0, (k & 2) != 0 ? sy : 0, (k & 4) != 0 ? sz : 0);
+    }
   }
 }
 
-NdtPointScore ColourNdt::score_in(const Eigen::Vector3f& p, const Rgb* colour,
-                                  const Candidates& cand, const NdtQueryParams& q) const {
-  NdtPointScore s{kNaN, kNaN, ScoreStatus::kNoModel, ScoreStatus::kNoModel};
-  if (cand.count == 0) return s;
+void ColourNdt::score_batch(Batch& batch, const Candidates& cand, const NdtQueryParams& q) const {
+  assert(cand.count > 0 && batch.count > 0);
+  batch.pad();
+  if (q.distance == ScoreDistance::kOutsideSupport) {
+    score_batch<true>(batch, cand, static_cast<float>(q.support_tolerance));
+  } else {
+    score_batch<false>(batch, cand, 0.0F);
+  }
+}
 
-  const float support = q.distance == ScoreDistance::kOutsideSupport ? 1.0F : 0.0F;
-  const bool want_colour = colour != nullptr && has_colour_;
-  const Eigen::Vector4f x(p.x(), p.y(), p.z(), 0.0F);
-  const Eigen::Vector4f c = want_colour ? Eigen::Vector4f(colour->r, colour->g, colour->b, 0.0F)
-                                        : Eigen::Vector4f::Zero();
+template <bool kSupport>
+void ColourNdt::score_batch(Batch& batch, const Candidates& cand, float tolerance) const {
+  const Packet inf = ei::pset1<Packet>(kInf);
+  const float spatial_margin = tolerance * static_cast<float>(params_.spatial_noise_sigma);
+  const Packet ms = ei::pset1<Packet>(spatial_margin);
+  const Packet mc = ei::pset1<Packet>(tolerance * static_cast<float>(params_.colour_noise_sigma));
+  // The margin widens the support along principal axes: the box along the world axes
+  // by up to sqrt(3) times as much.
+  const Packet box_margin = ei::pset1<Packet>(std::sqrt(3.0F) * spatial_margin);
+  const Packet zero = ei::pzero(inf);
+  const Packet x = ei::pload<Packet>(batch.x.data());
+  const Packet y = ei::pload<Packet>(batch.y.data());
+  const Packet z = ei::pload<Packet>(batch.z.data());
+  const Packet r = ei::pload<Packet>(batch.r.data());
+  const Packet g = ei::pload<Packet>(batch.g.data());
+  const Packet b = ei::pload<Packet>(batch.b.data());
+  // Lanes whose colour is scored: a coloured point and a model with colour statistics.
+  const Packet want =
+      has_colour_ ? ei::pcmp_lt(zero, ei::pload<Packet>(batch.coloured.data())) : zero;
+  const bool any_colour = ei::predux_any(want);
   // Sec. V-A: the best-fitting sub-cell (largest exp(-d^2), i.e. smallest d^2) decides
   // the spatial score. Sec. V-B pairs the colour statistics with "the selected cell";
   // we select the sub-cell that best explains position and colour together (smallest
   // d_s^2 + d_c^2, the product of Eq. 6 and 7). Picking by position alone fails after a
   // colour split (Sec. IV-C): its sub-cells overlap in space (a striped floor gives two
   // identical spatial Gaussians), and a coin flip between them would flag half of an
-  // unchanged floor as a colour change. Since d_c^2 >= 0, a candidate whose d_s^2 alone
-  // exceeds the best sum cannot win and its colour is not evaluated.
+  // unchanged floor as a colour change.
   //
-  // A candidate only matters if its d_s^2 beats `bound` (best_joint >= best_spatial when
-  // colour is wanted). Since d_s^2 >= (|x - mu| - reach)^2 / lambda_max, a candidate
-  // farther than reach + sqrt(bound lambda_max) is skipped exactly, without its matrix.
-  float best_spatial = kInf;
-  float best_joint = kInf;
-  float best_colour = kInf;
-  float sqrt_bound = kInf;
-  for (int r = 0; r < cand.count; ++r) {
-    const CellRange range = cand.ranges[static_cast<std::size_t>(r)];
+  // A candidate can only change a lane's result if its d_s^2 is below the lane's bound:
+  // the best d_s^2, or where colour is scored the best d_s^2 + d_c^2 (>= it). d_s^2 is
+  // summed from the largest principal axis down; each partial sum is a lower bound (the
+  // other terms are >= 0, and float rounding is monotone), and when it reaches the bound
+  // in every lane the candidate is skipped. Skipping it changes nothing in any lane: in a
+  // lane that cannot use it, its d_s^2 is >= the bound and leaves the minimum and the
+  // selection alone. So each lane's result depends on its point alone, whatever batch
+  // it is in.
+  Packet best_spatial = inf;
+  Packet best_joint = inf;
+  Packet best_colour = inf;
+  for (int k = 0; k < cand.count; ++k) {
+    const CellRange range = cand.ranges[static_cast<std::size_t>(k)];
+    // A neighbour cell first as a whole: if a lane is delta away from the box around
+    // the supports of its Gaussians, each of them has d_s^2 >= delta^2 / lambda_max.
+    // Lanes that this rules out ignore the cell (`open` masks them), the others use it.
+    Packet open = ei::ptrue(inf);
+    if (k > 0) {
+      const float* cb = cell_bounds_.data() + range.bound * kCellStride;
+      const auto outside = [&](const Packet& p, std::size_t axis) {
+        const Packet beyond =
+            ei::pmax(ei::psub(at(cb, kBoxLow + axis), p), ei::psub(p, at(cb, kBoxHigh + axis)));
+        const Packet e = ei::pmax(ei::psub(beyond, box_margin), ei::pzero(p));
+        return ei::pmul(e, e);
+      };
+      const Packet delta2 = ei::padd(ei::padd(outside(x, 0), outside(y, 1)), outside(z, 2));
+      const Packet bound = ei::pselect(want, ei::pmax(best_joint, best_spatial), best_spatial);
+      open = ei::pcmp_lt(ei::pmul(delta2, at(cb, kInvLambdaMax)), bound);
+      if (!ei::predux_any(open)) continue;
+    }
     for (std::uint32_t j = range.first; j < range.first + range.count; ++j) {
-      const Component& g = spatial_[j];
-      const Eigen::Vector4f d = x - g.mean;
-      const float t = support * g.reach + sqrt_bound * g.sqrt_lambda_max;
-      if (d.squaredNorm() > t * t) continue;
-      const float ds = distance_sq(g, d, support);
-      best_spatial = std::min(best_spatial, ds);
-      if (want_colour && ds < best_joint && coloured_[j] != 0) {
-        const float dc = distance_sq(colour_[j], c - colour_[j].mean, support);
-        if (ds + dc < best_joint) {
-          best_joint = ds + dc;
-          best_colour = dc;
-        }
-      }
-      sqrt_bound =
-          std::sqrt(want_colour && has_colour_ ? std::max(best_joint, best_spatial) : best_spatial);
+      const float* s = spatial_lanes_.data() + j * kStride;
+      const Packet dx = ei::psub(x, at(s, kMean));
+      const Packet dy = ei::psub(y, at(s, kMean + 1));
+      const Packet dz = ei::psub(z, at(s, kMean + 2));
+      Packet ds = ei::pselect(open, term<kSupport>(s, 2, dx, dy, dz, ms), inf);
+      const Packet bound = ei::pselect(want, ei::pmax(best_joint, best_spatial), best_spatial);
+      if (!ei::predux_any(ei::pcmp_lt(ds, bound))) continue;
+      ds = ei::padd(ds, term<kSupport>(s, 1, dx, dy, dz, ms));
+      if (!ei::predux_any(ei::pcmp_lt(ds, bound))) continue;
+      ds = ei::padd(ds, term<kSupport>(s, 0, dx, dy, dz, ms));
+      best_spatial = ei::pmin(best_spatial, ds);
+      // Colour only where it can win: d_c^2 >= 0, so d_s^2 alone must beat the best sum.
+      if (!any_colour || coloured_[j] == 0) continue;
+      if (!ei::predux_any(ei::pand(want, ei::pcmp_lt(ds, best_joint)))) continue;
+      const float* c = colour_lanes_.data() + j * kStride;
+      const Packet dr = ei::psub(r, at(c, kMean));
+      const Packet dg = ei::psub(g, at(c, kMean + 1));
+      const Packet db = ei::psub(b, at(c, kMean + 2));
+      const Packet dc = ei::padd(
+          ei::padd(term<kSupport>(c, 2, dr, dg, db, mc), term<kSupport>(c, 1, dr, dg, db, mc)),
+          term<kSupport>(c, 0, dr, dg, db, mc));
+      const Packet joint = ei::padd(ds, dc);
+      const Packet better = ei::pand(want, ei::pcmp_lt(joint, best_joint));
+      best_joint = ei::pselect(better, joint, best_joint);
+      best_colour = ei::pselect(better, dc, best_colour);
     }
   }
-  // Score = 1 - exp(-d^2): Eq. 6 as printed is the likelihood of being explained.
-  s.spatial = 1.0F - std::exp(-best_spatial);
-  s.spatial_status = ScoreStatus::kScored;
-  if (colour == nullptr) {
-    s.colour_status = ScoreStatus::kNotColoured;
-  } else if (best_colour == kInf) {
-    s.colour_status = ScoreStatus::kNoColourModel;
-  } else {
-    s.colour = 1.0F - std::exp(-best_colour);
-    s.colour_status = ScoreStatus::kScored;
-  }
-  return s;
+  ei::pstore(batch.spatial_score.data(), score_of(best_spatial));
+  ei::pstore(batch.colour_d2.data(), best_colour);
+  ei::pstore(batch.colour_score.data(), score_of(best_colour));
 }
 
 namespace {
@@ -219,20 +415,29 @@ struct Location {
   CellIndex cell;
   int corner = 0;
   bool valid = false;
+  bool same(const Location& o) const {
+    return valid && o.valid && cell == o.cell && corner == o.corner;
+  }
 };
 
-[[gnu::always_inline]] inline Location locate(const Eigen::Vector3f& p, float inv_cell_size) {
+// `corner` only when asked for (NeighbourCandidates::kNearCorner), else 0.
+[[gnu::always_inline]] inline Location locate(const Eigen::Vector3f& p, float inv_cell_size,
+                                              bool corner) {
   const Eigen::Vector3f q = p * inv_cell_size;
   constexpr auto kLimit = static_cast<float>(ndt_detail::kCellLimit);
   Location l;
+  // Also false for NaN: every comparison with NaN is false.
   if (!(std::abs(q.x()) < kLimit && std::abs(q.y()) < kLimit && std::abs(q.z()) < kLimit)) {
     return l;
   }
-  const Eigen::Vector3f f(std::floor(q.x()), std::floor(q.y()), std::floor(q.z()));
-  l.cell = {static_cast<std::int32_t>(f.x()), static_cast<std::int32_t>(f.y()),
-            static_cast<std::int32_t>(f.z())};
-  const Eigen::Vector3f frac = q - f;
-  l.corner = (frac.x() >= 0.5F ? 1 : 0) | (frac.y() >= 0.5F ? 2 : 0) | (frac.z() >= 0.5F ? 4 : 0);
+  l.cell = {ndt_detail::floor_int(q.x()), ndt_detail::floor_int(q.y()),
+            ndt_detail::floor_int(q.z())};
+  if (corner) {
+    const Eigen::Vector3f frac =
+        q - Eigen::Vector3f(static_cast<float>(l.cell.x), static_cast<float>(l.cell.y),
+                            static_cast<float>(l.cell.z));
+    l.corner = (frac.x() >= 0.5F ? 1 : 0) | (frac.y() >= 0.5F ? 2 : 0) | (frac.z() >= 0.5F ? 4 : 0);
+  }
   l.valid = true;
   return l;
 }
@@ -244,10 +449,16 @@ NdtPointScore ColourNdt::score(const Eigen::Vector3f& p, const Rgb* colour,
   if (!p.allFinite()) {
     return {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint};
   }
+  // The batch kernel with one lane used, so that a point scores bit for bit as in query().
+  const Location l = locate(p, inv_cell_size_, q.neighbours == NeighbourCandidates::kNearCorner);
+  if (!l.valid) return {};
   Candidates cand;
-  const Location l = locate(p, inv_cell_size_);
-  if (l.valid) gather(l.cell, l.corner, q.neighbours, cand);
-  return score_in(p, colour, cand, q);
+  gather(l.cell, l.corner, q.neighbours, cand);
+  if (cand.count == 0) return {};
+  Batch batch;
+  batch.add(0, p, colour);
+  score_batch(batch, cand, q);
+  return batch.result(0);
 }
 
 void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t last,
@@ -255,31 +466,67 @@ void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t la
   assert(first <= last && last <= cloud.size() && out.size() == cloud.size());
   const bool coloured = cloud.has_colour();
   const bool by_corner = q.neighbours == NeighbourCandidates::kNearCorner;
-  // Consecutive scan points mostly share a cell (and corner): gather its candidates once
-  // for the run.
-  Candidates cand;
-  Location last_location;
-  for (std::size_t i = first; i < last; ++i) {
-    const Eigen::Vector3f& p = cloud.positions[i];
-    NdtPointScore s{kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint};
-    if (p.allFinite()) {
-      Location l = locate(p, inv_cell_size_);
-      if (!by_corner) l.corner = 0;
-      if (!l.valid) {
-        cand.count = 0;
-      } else if (!last_location.valid || !(l.cell == last_location.cell) ||
-                 l.corner != last_location.corner) {
-        gather(l.cell, l.corner, q.neighbours, cand);
-      }
-      last_location = l;
-      const Rgb* colour = coloured && cloud.colour_valid[i] != 0 ? &cloud.colours[i] : nullptr;
-      s = score_in(p, colour, cand, q);
-    }
+  const auto write = [&out](std::size_t i, const NdtPointScore& s) {
     out.spatial[i] = s.spatial;
     out.colour[i] = s.colour;
     out.spatial_status[i] = s.spatial_status;
     out.colour_status[i] = s.colour_status;
+  };
+  // Consecutive scan points mostly share a cell (and corner), or alternate between a few
+  // (a floor at z = 0 with range noise straddles a cell border). A handful of open
+  // batches, each with the candidates of its location: candidates are gathered once per
+  // run and points scored kLanes at a time. Which batch a point joins does not change
+  // its scores (score_batch).
+  struct Slot {
+    Location location;
+    Candidates candidates;
+    Batch batch;
+  };
+  constexpr std::size_t kSlots = 4;
+  std::array<Slot, kSlots> slots;
+  std::size_t hit = 0;
+  std::size_t victim = 0;
+  const auto flush = [&](Slot& slot) {
+    Batch& batch = slot.batch;
+    if (batch.count == 0) return;
+    if (slot.candidates.count == 0) {
+      for (int k = 0; k < batch.count; ++k) write(batch.index[static_cast<std::size_t>(k)], {});
+    } else {
+      score_batch(batch, slot.candidates, q);
+      for (int k = 0; k < batch.count; ++k) {
+        write(batch.index[static_cast<std::size_t>(k)], batch.result(k));
+      }
+    }
+    batch.count = 0;
+  };
+  for (std::size_t i = first; i < last; ++i) {
+    const Eigen::Vector3f& p = cloud.positions[i];
+    if (!p.allFinite()) {
+      write(i, {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint});
+      continue;
+    }
+    const Location l = locate(p, inv_cell_size_, by_corner);
+    if (!l.valid) {
+      write(i, {});
+      continue;
+    }
+    if (!l.same(slots[hit].location)) {
+      std::size_t k = 0;
+      while (k < kSlots && !l.same(slots[k].location)) ++k;
+      if (k == kSlots) {  // a new location replaces the oldest
+        k = victim;
+        victim = (victim + 1) % kSlots;
+        flush(slots[k]);
+        slots[k].location = l;
+        gather(l.cell, l.corner, q.neighbours, slots[k].candidates);
+      }
+      hit = k;
+    }
+    Slot& slot = slots[hit];
+    slot.batch.add(i, p, coloured && cloud.colour_valid[i] != 0 ? &cloud.colours[i] : nullptr);
+    if (slot.batch.count == kLanes) flush(slot);
   }
+  for (Slot& slot : slots) flush(slot);
 }
 
 NdtScores ColourNdt::query(const PointCloud& cloud, const NdtQueryParams& q) const {

@@ -9,6 +9,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <span>
 #include <stdexcept>
@@ -54,10 +55,10 @@ struct NdtScores {
   void resize(std::size_t n);
 };
 
-/// Scores of one point.
+/// Scores of one point; NaN wherever the status is not kScored.
 struct NdtPointScore {
-  float spatial = 0.0F;
-  float colour = 0.0F;
+  float spatial = std::numeric_limits<float>::quiet_NaN();
+  float colour = std::numeric_limits<float>::quiet_NaN();
   ScoreStatus spatial_status = ScoreStatus::kNoModel;
   ScoreStatus colour_status = ScoreStatus::kNoModel;
 };
@@ -77,7 +78,7 @@ class NdtFormatError : public std::runtime_error {
 class ColourNdt {
  public:
   /// The byte format version serialise() writes and deserialise() reads.
-  static constexpr std::uint32_t kFormatVersion = 1;
+  static constexpr std::uint32_t kFormatVersion = 2;
 
   ColourNdt() : ColourNdt(NdtParams{}, {}) {}
 
@@ -122,40 +123,37 @@ class ColourNdt {
   ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians);
 
  private:
-  // One side (spatial or colour) of a Gaussian in the form the query wants: principal
-  // axes as rows, 1/eigenvalue, support half-width per axis (see ScoreDistance). Padded
-  // to 4 lanes (the 4th is 0) so that Eigen evaluates it with SIMD.
-  struct Component {
-    Eigen::Vector4f mean;
-    Eigen::Matrix4f axes;
-    Eigen::Vector4f inv_lambda;
-    Eigen::Vector4f half_width;
-    float reach = 0.0F;            // |half_width|: no support point is farther from the mean
-    float sqrt_lambda_max = 0.0F;  // d^2 >= (distance beyond reach)^2 / lambda_max
-  };
   // The Gaussians gaussians_[first, first + count) of one cell.
   struct CellRange {
     std::uint32_t first = 0;
     std::uint32_t count = 0;
+    std::uint32_t bound = 0;  // the cell's entry in cell_bounds_
   };
   // The candidate Gaussians of a query point: the own cell's range first (if any).
   struct Candidates {
     std::array<CellRange, 27> ranges;
     int count = 0;
   };
+  // Up to one SIMD width of query points that share their candidates (colour_ndt.cpp).
+  struct Batch;
 
-  static Component make_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
-                                  double floor_variance);
   // corner: bit k set when the point is in the upper half of its cell along axis k.
   void gather(const CellIndex& cell, int corner, NeighbourCandidates mode, Candidates& out) const;
-  NdtPointScore score_in(const Eigen::Vector3f& p, const Rgb* colour, const Candidates& c,
-                         const NdtQueryParams& q) const;
+  // Scores the points of `batch` against `c` (at least one candidate).
+  void score_batch(Batch& batch, const Candidates& c, const NdtQueryParams& q) const;
+  template <bool kSupport>
+  void score_batch(Batch& batch, const Candidates& c, float tolerance) const;
 
   NdtParams params_;
   std::vector<NdtGaussian> gaussians_;
-  std::vector<Component> spatial_;  // per Gaussian
-  std::vector<Component> colour_;   // per Gaussian, meaningful where coloured_
+  // The query's form of each Gaussian's spatial and colour parts (colour_ndt.cpp,
+  // Component), every value repeated across the SIMD width so that the kernel loads
+  // instead of broadcasting; colour only meaningful where coloured_.
+  std::vector<float, Eigen::aligned_allocator<float>> spatial_lanes_;
+  std::vector<float, Eigen::aligned_allocator<float>> colour_lanes_;
   std::vector<std::uint8_t> coloured_;
+  // Per cell, a box around its Gaussians' supports for pruning whole neighbour cells.
+  std::vector<float, Eigen::aligned_allocator<float>> cell_bounds_;
   ndt_detail::FlatCellMap<CellRange> cells_;
   std::size_t cell_count_ = 0;
   bool has_colour_ = false;

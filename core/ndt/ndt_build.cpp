@@ -237,6 +237,8 @@ void validate(const NdtParams& p) {
           "unknown SplitCriterion");
   require(known(p.query.distance, 2), "unknown ScoreDistance");
   require(known(p.query.neighbours, 3), "unknown NeighbourCandidates");
+  require(std::isfinite(p.query.support_tolerance) && p.query.support_tolerance >= 0.0,
+          "query.support_tolerance must be >= 0");
 }
 
 NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params) {

@@ -52,6 +52,14 @@ struct NdtQueryParams {
   /// See ScoreDistance: kOutsideSupport, since Eq. 6 as printed flags most points of an
   /// unchanged plane (tests/unit/core/ndt/colour_ndt_test.cpp measures both).
   ScoreDistance distance = ScoreDistance::kOutsideSupport;
+  /// kOutsideSupport only: how far beyond a Gaussian's support a point is still
+  /// explained, in noise-floor standard deviations (spatial_noise_sigma and
+  /// colour_noise_sigma). The query point has sensor noise of its own: without this
+  /// margin a point one noise sigma off its surface has d^2 = 1 per noisy axis, and in
+  /// colour, where all 3 axes are noisy, an unchanged wall scores ~0.9 on average
+  /// (docs/ndt.md). 2 sigmas keep ~95% of noise-only deviations per axis at score 0; a
+  /// deviation of m floor sigmas beyond that scores 1 - exp(-m^2). Not in the paper.
+  double support_tolerance = 2.0;
 };
 
 /// Parameters of the Colour 3D-NDT (paper Sec. IV); defaults are the paper's where it

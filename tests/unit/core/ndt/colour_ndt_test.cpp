@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <random>
 
@@ -148,6 +149,50 @@ TEST(NdtQuery, ColourScoreIgnoresBrightnessButSeesHue) {
   // Control: without normalisation the darker light alone is a "change".
   const NdtBuildResult raw = build_colour_ndt(wall);
   for (float s : colour_scores(scaled(paint, 0.6), raw.model, false)) EXPECT_GT(s, 0.9F);
+}
+
+TEST(NdtQuery, NoisyResamplingOfAnUnchangedWallScoresLow) {
+  // A wall sampled twice, each time with 3 mm range noise and camera noise of 3 RGB
+  // units (the default floors are 1 cm and 3 units). Query points carry noise of their
+  // own; the support tolerance (2 floor sigmas) is what keeps them from being flagged.
+  std::mt19937 rng(16);
+  const Rgb paint{150, 130, 110};
+  const auto sample = [&](int n) {
+    PointCloud wall;
+    add_patch(wall, rng, n, {0.1, 0.0, 0.0}, {0, 0.5, 0}, {0, 0, 0.5}, 0.003, solid(paint), 3.0);
+    return wall;
+  };
+  const NdtBuildResult r = build_colour_ndt(sample(2000));
+  ASSERT_EQ(r.stats.gaussians, 1U);
+  const PointCloud probes = sample(2000);
+  const auto stats = [&](const NdtQueryParams& q) {
+    const NdtScores s = r.model.query(probes, q);
+    double mean_spatial = 0.0;
+    double mean_colour = 0.0;
+    double flagged = 0.0;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      mean_spatial += static_cast<double>(s.spatial[i]);
+      mean_colour += static_cast<double>(s.colour[i]);
+      flagged += s.colour[i] > 0.5F ? 1.0 : 0.0;
+    }
+    const auto n = static_cast<double>(s.size());
+    return std::array<double, 3>{mean_spatial / n, mean_colour / n, flagged / n};
+  };
+  // Default: a channel leaves the band only beyond ~2.2 noise sigmas (2.6%), and then by
+  // little. Measured (this seed): mean spatial score 0, mean colour score 0.017, 0.9%
+  // of points above 0.5; the bounds are 3x that.
+  const std::array<double, 3> with = stats({});
+  EXPECT_LT(with[0], 0.01);
+  EXPECT_LT(with[1], 0.05);
+  EXPECT_LT(with[2], 0.03);
+  // Without the tolerance the colour of most unchanged points is "different": each
+  // channel's noise is ~1 floor sigma, d^2 ~ 2 summed over 3 channels. Measured: mean
+  // colour score 0.70, 76% above 0.5.
+  NdtQueryParams strict;
+  strict.support_tolerance = 0.0;
+  const std::array<double, 3> without = stats(strict);
+  EXPECT_GT(without[1], 0.5);
+  EXPECT_GT(without[2], 0.4);
 }
 
 TEST(NdtQuery, RangesAndSinglePointsAgreeWithTheWholeCloud) {

@@ -212,9 +212,14 @@ TEST(NdtBuild, IdenticalPointsGiveTheFloorCovariance) {
   const double cfloor = params.colour_noise_sigma * params.colour_noise_sigma;
   EXPECT_LT((g.colour_covariance.cast<double>() - cfloor * Eigen::Matrix3d::Identity()).norm(),
             1e-5);
-  // The point itself is explained; 3 floor-sigmas away it is not.
+  // The point itself is explained, and so is anything within the query's tolerance of
+  // 2 floor-sigmas (2 cm; the support of a point is empty). 3 sigmas off is 1 sigma
+  // beyond: d^2 = 1, 1 - exp(-1) = 0.632 (float rounding of the offset: 1e-4); 5 sigmas
+  // off, d^2 = 9.
   EXPECT_LT(r.model.score({0.3F, 0.2F, 0.1F}, &kGrey).spatial, 1e-6F);
-  EXPECT_GT(r.model.score({0.33F, 0.2F, 0.1F}, &kGrey).spatial, 0.999F);
+  EXPECT_LT(r.model.score({0.319F, 0.2F, 0.1F}, &kGrey).spatial, 1e-6F);
+  EXPECT_NEAR(r.model.score({0.33F, 0.2F, 0.1F}, &kGrey).spatial, 1.0 - std::exp(-1.0), 1e-4);
+  EXPECT_GT(r.model.score({0.35F, 0.2F, 0.1F}, &kGrey).spatial, 0.999F);
 }
 
 TEST(NdtBuild, CellsBelowMinPointsGetNoGaussian) {

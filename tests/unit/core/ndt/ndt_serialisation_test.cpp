@@ -29,6 +29,7 @@ ColourNdt sample_model() {
   p.colour_split_criterion = SplitCriterion::kVariance;
   p.max_eigenvalue_ratio = 500.0;
   p.query.neighbours = NeighbourCandidates::kNearCorner;
+  p.query.support_tolerance = 1.5;
   return build_colour_ndt(cloud, p).model;
 }
 
@@ -55,6 +56,7 @@ TEST(NdtSerialisation, RoundTripIsExact) {
   EXPECT_EQ(back.params().colour_split_criterion, SplitCriterion::kVariance);
   EXPECT_EQ(back.params().max_eigenvalue_ratio, 500.0);
   EXPECT_EQ(back.params().query.neighbours, NeighbourCandidates::kNearCorner);
+  EXPECT_EQ(back.params().query.support_tolerance, 1.5);
   EXPECT_EQ(back.cell_count(), model.cell_count());
   EXPECT_EQ(back.serialise(), bytes);
   // Compact: header + params + at most 100 bytes per Gaussian.
@@ -109,7 +111,7 @@ TEST(NdtSerialisation, RejectsCorruptedBytes) {
   b[0] = 'X';
   EXPECT_EQ(kind_of(b), Kind::kBadMagic);
   b = good;
-  b[4] = 2;  // version 2
+  b[4] = 3;  // version 3
   EXPECT_EQ(kind_of(b), Kind::kUnsupportedVersion);
   // Any single flipped bit of the payload: CRC-32 detects all of them.
   for (std::size_t at : {std::size_t{20}, good.size() / 2, good.size() - 1}) {
@@ -121,11 +123,11 @@ TEST(NdtSerialisation, RejectsCorruptedBytes) {
   b.push_back(0);
   EXPECT_EQ(kind_of(b), Kind::kInvalid);  // trailing byte
 
-  // Sealed but wrong content: the first Gaussian's covariance xx (payload offset 99:
-  // 63 bytes of parameters, 8 of count, 12 of cell, 4 of points, 12 of mean) set to -1.
+  // Sealed but wrong content: the first Gaussian's covariance xx (payload offset 107:
+  // 71 bytes of parameters, 8 of count, 12 of cell, 4 of points, 12 of mean) set to -1.
   b = good;
   const float minus_one = -1.0F;
-  std::memcpy(b.data() + 20 + 99, &minus_one, 4);
+  std::memcpy(b.data() + 20 + 107, &minus_one, 4);
   reseal(b);
   EXPECT_EQ(kind_of(b), Kind::kInvalid);
   // An unknown split criterion (payload offset 13).
