@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <random>
 
@@ -59,7 +60,7 @@ TEST(NdtQuery, PaperMahalanobisFlagsMostOfAnUnchangedPlane) {
   // from 1000 points (~0.005), three times over.
   std::mt19937 rng(12);
   const NdtBuildResult r = build_colour_ndt(floor_cloud(rng));
-  const NdtQueryParams paper{false, ScoreDistance::kMahalanobis};
+  const NdtQueryParams paper{NeighbourCandidates::kOwnCell, ScoreDistance::kMahalanobis};
   const PointCloud probes = floor_probes(rng, 0.5, 1.0, 0.0);  // the centre cell
   const NdtScores s = r.model.query(probes, paper);
   double mean = 0.0;
@@ -86,18 +87,25 @@ TEST(NdtQuery, CellBorderPointNeedsNeighbourCandidates) {
   ASSERT_EQ(*r.model.cell_of(probe), (CellIndex{1, 0, 0}));
   for (ScoreDistance d : {ScoreDistance::kOutsideSupport, ScoreDistance::kMahalanobis}) {
     // Own cell only: the wall's Gaussian is 0.445 m = 44 floor-sigmas away.
-    EXPECT_GT(r.model.score(probe, &kGrey, {false, d}).spatial, 0.999F);
+    EXPECT_GT(r.model.score(probe, &kGrey, {NeighbourCandidates::kOwnCell, d}).spatial, 0.999F);
   }
   // With neighbours the floor explains it: inside its support, d^2 ~ 0.
-  EXPECT_LT(r.model.score(probe, &kGrey, {true, ScoreDistance::kOutsideSupport}).spatial, 0.01F);
+  EXPECT_LT(
+      r.model.score(probe, &kGrey, {NeighbourCandidates::kAll, ScoreDistance::kOutsideSupport})
+          .spatial,
+      0.01F);
   // Eq. 6 as printed does not profit: the probe is ~1.75 sigma from the floor's mean
   // along x (0.255 m / 0.144 m), exp(-3.1) = 0.045, so it scores ~0.95 anyway.
-  EXPECT_GT(r.model.score(probe, &kGrey, {true, ScoreDistance::kMahalanobis}).spatial, 0.9F);
+  EXPECT_GT(r.model.score(probe, &kGrey, {NeighbourCandidates::kAll, ScoreDistance::kMahalanobis})
+                .spatial,
+            0.9F);
   // Beyond the floor in an empty cell there is no model without neighbours.
   const Eigen::Vector3f empty_cell(0.25F, 0.505F, 0.25F);
-  EXPECT_EQ(
-      r.model.score(empty_cell, &kGrey, {false, ScoreDistance::kOutsideSupport}).spatial_status,
-      ScoreStatus::kNoModel);
+  EXPECT_EQ(r.model
+                .score(empty_cell, &kGrey,
+                       {NeighbourCandidates::kOwnCell, ScoreDistance::kOutsideSupport})
+                .spatial_status,
+            ScoreStatus::kNoModel);
   EXPECT_LT(r.model.score(empty_cell, &kGrey).spatial, 0.01F);
   // Two cells away nothing is a candidate.
   EXPECT_EQ(r.model.score({0.25F, 1.2F, 0.25F}, &kGrey).spatial_status, ScoreStatus::kNoModel);
@@ -141,6 +149,50 @@ TEST(NdtQuery, ColourScoreIgnoresBrightnessButSeesHue) {
   // Control: without normalisation the darker light alone is a "change".
   const NdtBuildResult raw = build_colour_ndt(wall);
   for (float s : colour_scores(scaled(paint, 0.6), raw.model, false)) EXPECT_GT(s, 0.9F);
+}
+
+TEST(NdtQuery, NoisyResamplingOfAnUnchangedWallScoresLow) {
+  // A wall sampled twice, each time with 3 mm range noise and camera noise of 3 RGB
+  // units (the default floors are 1 cm and 3 units). Query points carry noise of their
+  // own; the support tolerance (2 floor sigmas) is what keeps them from being flagged.
+  std::mt19937 rng(16);
+  const Rgb paint{150, 130, 110};
+  const auto sample = [&](int n) {
+    PointCloud wall;
+    add_patch(wall, rng, n, {0.1, 0.0, 0.0}, {0, 0.5, 0}, {0, 0, 0.5}, 0.003, solid(paint), 3.0);
+    return wall;
+  };
+  const NdtBuildResult r = build_colour_ndt(sample(2000));
+  ASSERT_EQ(r.stats.gaussians, 1U);
+  const PointCloud probes = sample(2000);
+  const auto stats = [&](const NdtQueryParams& q) {
+    const NdtScores s = r.model.query(probes, q);
+    double mean_spatial = 0.0;
+    double mean_colour = 0.0;
+    double flagged = 0.0;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      mean_spatial += static_cast<double>(s.spatial[i]);
+      mean_colour += static_cast<double>(s.colour[i]);
+      flagged += s.colour[i] > 0.5F ? 1.0 : 0.0;
+    }
+    const auto n = static_cast<double>(s.size());
+    return std::array<double, 3>{mean_spatial / n, mean_colour / n, flagged / n};
+  };
+  // Default: a channel leaves the band only beyond ~2.2 noise sigmas (2.6%), and then by
+  // little. Measured (this seed): mean spatial score 0, mean colour score 0.017, 0.9%
+  // of points above 0.5; the bounds are 3x that.
+  const std::array<double, 3> with = stats({});
+  EXPECT_LT(with[0], 0.01);
+  EXPECT_LT(with[1], 0.05);
+  EXPECT_LT(with[2], 0.03);
+  // Without the tolerance the colour of most unchanged points is "different": each
+  // channel's noise is ~1 floor sigma, d^2 ~ 2 summed over 3 channels. Measured: mean
+  // colour score 0.70, 76% above 0.5.
+  NdtQueryParams strict;
+  strict.support_tolerance = 0.0;
+  const std::array<double, 3> without = stats(strict);
+  EXPECT_GT(without[1], 0.5);
+  EXPECT_GT(without[2], 0.4);
 }
 
 TEST(NdtQuery, RangesAndSinglePointsAgreeWithTheWholeCloud) {
