@@ -14,6 +14,11 @@ constexpr float kNoDepth = std::numeric_limits<float>::infinity();
 
 double rad(double deg) { return deg * std::numbers::pi / 180.0; }
 
+/// Row-major index of cell (r, c) in a grid `cols` wide (r, c >= 0).
+std::size_t cell_index(int r, int c, int cols) {
+  return static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(c);
+}
+
 /// Nearest laser depth per cell of one image, already taken over each cell's
 /// neighbourhood (see ColouriseParams::zbuffer_radius_cells).
 struct ZBuffer {
@@ -25,7 +30,7 @@ struct ZBuffer {
   float at(const Eigen::Vector2d& px) const {
     const int c = std::clamp(static_cast<int>((px.x() + 0.5) / cell), 0, cols - 1);
     const int r = std::clamp(static_cast<int>((px.y() + 0.5) / cell), 0, rows - 1);
-    return nearest[static_cast<std::size_t>(r * cols + c)];
+    return nearest[cell_index(r, c, cols)];
   }
 };
 
@@ -75,7 +80,7 @@ ZBuffer build_zbuffer(const std::vector<Eigen::Vector3d>& points_robot,
     if (!px) continue;
     const int c = std::clamp(static_cast<int>((px->x() + 0.5) / z.cell), 0, z.cols - 1);
     const int r = std::clamp(static_cast<int>((px->y() + 0.5) / z.cell), 0, z.rows - 1);
-    float& d = own[static_cast<std::size_t>(r * z.cols + c)];
+    float& d = own[cell_index(r, c, z.cols)];
     d = std::min(d, static_cast<float>(pc.z()));
   }
   // Nearest depth over each cell's neighbourhood: the laser samples the image sparsely,
@@ -90,10 +95,10 @@ ZBuffer build_zbuffer(const std::vector<Eigen::Vector3d>& points_robot,
           const int rr = r + dr;
           const int cc = c + dc;
           if (rr < 0 || cc < 0 || rr >= z.rows || cc >= z.cols) continue;
-          best = std::min(best, own[static_cast<std::size_t>(rr * z.cols + cc)]);
+          best = std::min(best, own[cell_index(rr, cc, z.cols)]);
         }
       }
-      z.nearest[static_cast<std::size_t>(r * z.cols + c)] = best;
+      z.nearest[cell_index(r, c, z.cols)] = best;
     }
   }
   return z;
@@ -171,7 +176,8 @@ void colour_laser_points(const RawScan& raw, const Calibration& calib,
     });
     bool coloured = false;
     for (const Projection& c : candidates) {
-      const double nearest = zbuffers[static_cast<std::size_t>(c.image)].at(c.px);
+      const auto nearest =
+          static_cast<double>(zbuffers[static_cast<std::size_t>(c.image)].at(c.px));
       const double tolerance =
           params.occlusion_tolerance_m + params.occlusion_tolerance_rel * c.depth;
       if (c.depth <= nearest + tolerance) {
@@ -203,7 +209,7 @@ void rgbd_points(const RgbdFrame& f, const ColouriseParams& params, Scan& scan,
       const float z = depth_m.at<float>(v, u);
       if (!(z > 0.0F) || static_cast<double>(z) > params.rgbd_max_depth_m) continue;
       ++stats.returns;
-      const Eigen::Vector3d p = f.T_robot_camera * f.camera.unproject(u, v, z);
+      const Eigen::Vector3d p = f.T_robot_camera * f.camera.unproject(u, v, static_cast<double>(z));
       const auto& c = f.bgr.at<cv::Vec3b>(v, u);
       cloud.positions.push_back(p.cast<float>());
       cloud.colours.push_back(Rgb{c[2], c[1], c[0]});

@@ -130,7 +130,7 @@ int cloud_render(const std::vector<std::string>& args) {
   if (splats.empty()) throw UsageError("--in: no point in view");
   const double median_depth = static_cast<double>(quantile(depths, 0.5));
   cv::Mat image(h, w, CV_8UC3, cv::Scalar(255, 255, 255));
-  cv::Mat zbuf(h, w, CV_32F, cv::Scalar(std::numeric_limits<float>::infinity()));
+  cv::Mat zbuf(h, w, CV_32F, cv::Scalar(std::numeric_limits<double>::infinity()));
   std::size_t coloured = 0;
   for (std::size_t i : keep) coloured += cloud.is_coloured(i) ? 1U : 0U;
   for (const Splat& s : splats) {

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <numbers>
 #include <opencv2/imgcodecs.hpp>
 
 #include "daemon/patrolctl/cli.hpp"
@@ -77,9 +78,10 @@ int sim_record(const std::vector<std::string>& args) {
     throw UsageError("--route: scene has no route '" + route_name + "' (it has: " + known + ")");
   }
   const auto& route = route_it->second;
-  if (static_cast<std::size_t>(first) >= route.size())
+  if (static_cast<std::size_t>(first) >= route.size()) {
     throw UsageError("--first: route '" + route_name + "' has " + std::to_string(route.size()) +
                      " poses");
+  }
   const std::size_t end = poses < 0 ? route.size()
                                     : std::min(route.size(), static_cast<std::size_t>(first) +
                                                                  static_cast<std::size_t>(poses));
@@ -133,7 +135,8 @@ int sim_render(const std::vector<std::string>& args) {
   po::options_description opt("options");
   opt.add_options()("scene", po::value<std::string>()->required(), "scene JSON file")(
       "variant", po::value<std::string>()->required(), "scene variant")(
-      "pose", po::value<std::string>()->required(), "robot pose x,y,yaw (m, m, rad)")(
+      "pose", po::value<std::string>()->required(),
+      "robot pose x,y,yaw (metres, metres, degrees, as in a scene file's routes)")(
       "out", po::value<std::string>()->required(), "PNG file to write")(
       "pan", po::value(&pan), "pan-tilt pan, degrees (default 0)")(
       "tilt", po::value(&tilt), "pan-tilt tilt, degrees (default -5, the paper's image tilt)")(
@@ -148,7 +151,8 @@ int sim_render(const std::vector<std::string>& args) {
   const LoadedWorld lw = load(option(vm, "scene"), option(vm, "variant"));
   const Calibration calib;
   const Transform T_world_camera =
-      planar_pose(pose[0], pose[1], pose[2]) * T_robot_camera(calib, pan, tilt);
+      planar_pose(pose[0], pose[1], pose[2] * std::numbers::pi / 180.0) *
+      T_robot_camera(calib, pan, tilt);
   sim::RenderOptions ro;
   ro.seed = seed;
   const auto t0 = std::chrono::steady_clock::now();

@@ -122,10 +122,11 @@ class Field {
   /// A file name inside the scan directory: no path separators, so a dataset cannot make
   /// the reader open files elsewhere.
   std::string file_name() const {
-    const std::string s = string();
+    std::string s = string();
     if (s.empty() || s.find('/') != std::string::npos || s.find('\\') != std::string::npos ||
-        s == "." || s == "..")
+        s == "." || s == "..") {
       fail("must be a plain file name");
+    }
     return s;
   }
   const fs::path& file() const { return file_; }

@@ -174,22 +174,26 @@ void decode_sweep(const std::vector<std::uint8_t>& bytes, const std::filesystem:
       throw DatasetError(file, f, "not a finite number");
     if (!(l.step_deg > 0.0 && l.step_deg < 10.0))
       throw DatasetError(file, f + ".step_deg", "must be in (0, 10) degrees");
-    if (i > 0 && l.stamp_s < sweep.lines.back().stamp_s)
+    if (i > 0 && l.stamp_s < sweep.lines.back().stamp_s) {
       throw DatasetError(file, f + ".stamp_s", "earlier than the line before it");
+    }
     const auto beams = r.get<std::uint32_t>(f + ".beams");
-    if (beams > kMaxBeams)
+    if (beams > kMaxBeams) {
       throw DatasetError(file, f + ".beams",
                          std::to_string(beams) + " beams is more than any scanner has");
+    }
     r.get_array(l.range_mm, beams, f + ".range_mm");
     r.get_array(l.no_return, beams, f + ".no_return");
     for (std::uint32_t b = 0; b < beams; ++b) {
       const auto code = static_cast<std::uint8_t>(l.no_return[b]);
-      if (code > kNoReturnLast)
+      if (code > kNoReturnLast) {
         throw DatasetError(file, f + ".no_return[" + std::to_string(b) + "]",
                            "unknown reason code " + std::to_string(code));
-      if ((code == 0) != (l.range_mm[b] != 0))
+      }
+      if ((code == 0) != (l.range_mm[b] != 0)) {
         throw DatasetError(file, f + ".range_mm[" + std::to_string(b) + "]",
                            "a range must be given exactly when there is a return");
+      }
     }
     if (flags & kFlagObjectIds) r.get_array(l.object_id, beams, f + ".object_id");
     sweep.lines.push_back(std::move(l));

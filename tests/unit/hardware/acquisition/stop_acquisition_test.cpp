@@ -36,6 +36,16 @@ Recorded record(sim::SimRig& rig, const Transform& T_world_robot, const Acquisit
   return r;
 }
 
+/// One sweep and one image, both straight ahead (pan 0), tilting from `from` to `to`.
+AcquisitionParams straight_ahead(double tilt_from_deg, double tilt_to_deg) {
+  AcquisitionParams params;
+  params.sweep_pans_deg = {0.0};
+  params.tilt_from_deg = tilt_from_deg;
+  params.tilt_to_deg = tilt_to_deg;
+  params.image_pans_deg = {0.0};
+  return params;
+}
+
 int object_at(const Scan& scan, std::size_t i) {
   return static_cast<int>(scan.points.field(kObjectIdField)->values[i]);
 }
@@ -156,11 +166,7 @@ TEST(StopAcquisition, PosterPointsTakeThePosterColourAtTheirSpot) {
     "primitives": [{"type": "quad", "centre": [2.99, 0.0, 1.2], "size": [1.2, 0.9], "normal": [-1, 0, 0]}]}])");
   const sim::World world = sim::build_world(sim::parse_scene(box_room(poster), "box"), "reference");
   sim::SimRig rig(world, {});
-  AcquisitionParams params;
-  params.sweep_pans_deg = {0.0};
-  params.tilt_from_deg = -20.0;
-  params.tilt_to_deg = 10.0;
-  params.image_pans_deg = {0.0};
+  const AcquisitionParams params = straight_ahead(-20.0, 10.0);
   const Transform T_world_robot = planar_pose(0.5, 0.1, 0.05);
   const Recorded r = record(rig, T_world_robot, params);
   const Scan& scan = r.result.scan;
@@ -216,11 +222,7 @@ void check_occlusion(const OcclusionCase& oc) {
   sim::SimRigParams rp;
   rp.mounting.T_pantilt_camera = oc.T_pantilt_camera;
   sim::SimRig rig(world, rp);
-  AcquisitionParams params;
-  params.sweep_pans_deg = {0.0};
-  params.tilt_from_deg = -25.0;
-  params.tilt_to_deg = 15.0;
-  params.image_pans_deg = {0.0};
+  const AcquisitionParams params = straight_ahead(-25.0, 15.0);
   const Transform T_world_robot = planar_pose(0.0, 0.0, 0.0);
   const Recorded r = record(rig, T_world_robot, params);
   const Scan& scan = r.result.scan;
