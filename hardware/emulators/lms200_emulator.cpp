@@ -248,18 +248,25 @@ void Lms200Emulator::on_tick(Clock::time_point now) {
     const Clock::time_point time = next_revolution_;
     next_revolution_ += period;
     const std::uint64_t rev = revolution_++;
-    const bool interlaced = variant_.resolution_cdeg == 25;
+    // A 1 deg scan takes one revolution; 0.5 deg interlaces two and 0.25 deg four, each
+    // shifted by the step (the datasheet's response times 13 / 26 / 53 ms).
+    const auto turns = static_cast<std::uint64_t>(100 / variant_.resolution_cdeg);
     int partial = -1;
-    if (interlaced && mode_ == OperatingMode::kContinuousPartial) {
+    Clock::time_point measured = time;
+    if (turns == 4 && mode_ == OperatingMode::kContinuousPartial) {
       partial = static_cast<int>(rev % 4);
-    } else if (interlaced && rev % 4 != 3) {
-      continue;  // a complete 0.25 deg scan needs four revolutions
+    } else if (rev % turns != turns - 1) {
+      continue;  // the complete scan is not done yet
+    } else {
+      // The scan is sampled once, at the middle of its revolutions.
+      measured -= std::chrono::duration_cast<Clock::duration>(
+          period * (0.5 * static_cast<double>(turns - 1)));
     }
     if (!output_idle(now)) {
       ++lms_counters_.scans_skipped;  // the line is slower than the mirror
       continue;
     }
-    send_scan(time, partial);
+    send_scan(measured, partial);
   }
 }
 

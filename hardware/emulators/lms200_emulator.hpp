@@ -3,7 +3,8 @@
 // SICK LMS 200 emulator on a pseudo-terminal. It speaks the telegram protocol of
 // hardware/sick byte for byte, starts as the real device does after power-on (9600 Bd,
 // values on request), switches baud rate after its 0xA0 reply has left at the old rate,
-// streams 0xB0 scans at the mirror's 75 Hz when the line has room, and takes its ranges
+// streams 0xB0 scans at the mirror's pace when the line has room (75 revolutions per
+// second; a scan takes 1, 2 or 4 of them at 1, 0.5 or 0.25 deg), and takes its ranges
 // from a callback so that it can be backed by the simulated world.
 
 #include <chrono>

@@ -137,6 +137,13 @@ void SerialEmulator::reappear() {
   on_power_on(Clock::now());
 }
 
+void SerialEmulator::power_cycle() {
+  std::lock_guard lock(mutex_);
+  out_.clear();
+  out_head_ = 0;
+  on_power_on(Clock::now());
+}
+
 bool SerialEmulator::present() const {
   std::lock_guard lock(mutex_);
   return master_fd_ >= 0;

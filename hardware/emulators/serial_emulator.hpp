@@ -59,6 +59,9 @@ class SerialEmulator {
   void disappear();
   void reappear();
   bool present() const;
+  /// A power glitch: the device reboots into its power-on state while its port stays
+  /// (the USB-serial adapter kept power); output in flight is lost.
+  void power_cycle();
 
  protected:
   /// `link_path` empty: a fresh temporary directory holds a link named `name`.

@@ -10,3 +10,8 @@ patrol_unit_test(test_dataset dataset/dataset_test.cpp LIBS patrol_dataset openc
 patrol_unit_test(test_sim_geometry sim/geometry_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_scene sim/scene_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_world sim/world_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_lms200_driver drivers/lms200_driver_test.cpp
+  LIBS patrol_drivers patrol_emulators)
+patrol_unit_test(test_ptu_driver drivers/ptu_driver_test.cpp LIBS patrol_drivers patrol_emulators)
+patrol_unit_test(test_opencv_camera drivers/opencv_camera_test.cpp
+  LIBS patrol_drivers opencv_imgcodecs)

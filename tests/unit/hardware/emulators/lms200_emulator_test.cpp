@@ -164,10 +164,11 @@ TEST(Lms200Emulator, SingleScanCarriesTheCallbacksRanges) {
   EXPECT_EQ(scan.values[345].no_return, NoReturn::kBeyondRange);  // 172.5 deg: no return
 }
 
-// Switches to 500 kBd, the variant, and a mode; returns the link ready to stream.
-void prepare(Link& link, Variant variant, OperatingMode mode) {
-  ASSERT_TRUE(Link::reply(link.request(encode_switch_baud(BaudRate::k500000))));
-  link.client.set_baud(500000);
+// Switches to `rate` (500 kBd unless given), the variant, and a mode; returns the link
+// ready to stream.
+void prepare(Link& link, Variant variant, OperatingMode mode, BaudRate rate = BaudRate::k500000) {
+  ASSERT_TRUE(Link::reply(link.request(encode_switch_baud(rate))));
+  link.client.set_baud(baud_bits_per_second(rate));
   std::this_thread::sleep_for(20ms);
   const auto v = Link::reply(link.request(encode_set_variant(variant)));
   ASSERT_TRUE(v && std::holds_alternative<VariantReply>(*v));
@@ -214,16 +215,29 @@ TEST(Lms200Emulator, StreamsAtTheMirrorRateWhenTheLineHasRoom) {
   EXPECT_EQ(s.wrong, 0U);
 }
 
+TEST(Lms200Emulator, HalfDegreeScansTakeTwoRevolutions) {
+  Lms200Emulator emulator(ramp_options());
+  Link link(emulator);
+  const Variant v{180, 50};  // 361 beams: 732 bytes, 14.6 ms at 500 kBd < 26.7 ms
+  prepare(link, v, OperatingMode::kContinuousAll);
+  const Stream s = collect(link, v, 500ms);
+  // 37.5 Hz for 0.5 s = 18.75 scans; 22 allows for the window's edges, 10 for a
+  // stalled thread on a loaded machine.
+  EXPECT_GE(s.scans, 10U);
+  EXPECT_LE(s.scans, 22U);
+  EXPECT_EQ(s.wrong, 0U);
+}
+
 TEST(Lms200Emulator, LineSlowerThanTheMirrorSkipsScans) {
   Lms200Emulator emulator(ramp_options());
   Link link(emulator);
-  const Variant v{180, 50};  // 361 beams: 732 bytes, 14.6 ms at 500 kBd > 13.3 ms
-  prepare(link, v, OperatingMode::kContinuousAll);
+  const Variant v{100, 100};  // 101 beams: 212 bytes, 55 ms at 38400 Bd > 13.3 ms
+  prepare(link, v, OperatingMode::kContinuousAll, BaudRate::k38400);
   const Stream s = collect(link, v, 500ms);
-  // Every other revolution fits: 37.5 Hz -> about 18 scans in 0.5 s; the upper bound is
-  // the check (the line limits the rate), the lower one allows for a stalled thread.
-  EXPECT_GE(s.scans, 10U);
-  EXPECT_LE(s.scans, 22U);
+  // The line carries one scan per 55 ms, i.e. one every fifth revolution: 15 Hz, about
+  // 7.5 scans in 0.5 s; the upper bound is the check (the line limits the rate).
+  EXPECT_GE(s.scans, 4U);
+  EXPECT_LE(s.scans, 10U);
   EXPECT_EQ(s.wrong, 0U);
   EXPECT_GT(emulator.lms_counters().scans_skipped, 0U);
 }
