@@ -53,5 +53,7 @@ int sim_render(const std::vector<std::string>& args);
 int scan_colourise(const std::vector<std::string>& args);
 int dataset_import_rgbd(const std::vector<std::string>& args);
 int dataset_check(const std::vector<std::string>& args);
+int emulate_lms200(const std::vector<std::string>& args);
+int emulate_ptu(const std::vector<std::string>& args);
 
 }  // namespace patrol::cli

@@ -23,6 +23,8 @@ const std::map<std::string, Entry>& commands() {
       {"scan colourise", {scan_colourise, "write the coloured cloud of one scan as PLY"}},
       {"dataset import-rgbd", {dataset_import_rgbd, "import a folder of RGB-D frames"}},
       {"dataset check", {dataset_check, "read and validate every scan of a dataset"}},
+      {"emulate lms200", {emulate_lms200, "emulate a SICK LMS 200 seeing a scene, on a pty"}},
+      {"emulate ptu", {emulate_ptu, "emulate a FLIR/DP pan-tilt unit on a pty"}},
   };
   return table;
 }

@@ -463,10 +463,14 @@ Telegram Lms200Driver::transact(const std::vector<std::uint8_t>& request, std::u
       // A damaged frame while nothing else streams was the reply: once the line is
       // quiet (the rest of it has passed), ask again rather than wait out the timeout.
       // Every command here may be repeated; a reset's device is deaf while it reboots.
-      const double quiet_s = std::max(0.005, 20.0 * byte_s_);
+      // Quiet: 50 byte times, at least 20 ms (longer than a thread of the other side
+      // is likely to stall mid-telegram). The decoder then drops any partial frame, so
+      // leftovers of the damaged reply cannot count against the next attempt.
+      const double quiet_s = std::max(0.02, 50.0 * byte_s_);
       if (!streaming_ && damaged() != damaged_before && inbox_.empty() &&
           clock_.now_s() - last_rx_s_ > quiet_s) {
         ++metrics_.damaged_replies;
+        decoder_.reset();
         break;
       }
       const auto wake = std::min(deadline, SteadyTime::now() + std::chrono::milliseconds(5));

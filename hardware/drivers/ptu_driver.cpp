@@ -187,7 +187,14 @@ void PtuDriver::resync() {
   pending_.clear();
   parser_.reset();
   link_.discard_input();
-  const double deadline = clock_.now_s() + config_.command_timeout_s;
+  const auto note = [this](const PtuReply& r) {
+    if (r.kind == PtuReply::Kind::kLimitHit) {
+      ++metrics_.limit_hits;
+      limit_hit_ = r.axis;
+    } else if (r.kind == PtuReply::Kind::kError) {
+      ++metrics_.refusals;
+    }
+  };
   if (pan_.arcsec_per_step > 0.0) {
     // Ask a question whose answer is known; everything before that answer is the late
     // reply of something that timed out. The start-up modes go first, in case the unit
@@ -195,35 +202,41 @@ void PtuDriver::resync() {
     std::string probe;
     for (const std::string& c : ptu::startup_commands()) probe += c;
     probe += ptu::format_resolution_query(Axis::kPan);
-    try {
-      link_.write(probe);
-    } catch (const DeviceError& e) {
-      drop_connection(e.what());
-      disconnect_reported_ = true;
-      throw;
+    bool synced = false;
+    for (int attempt = 0; attempt < config_.attempts && !synced; ++attempt) {
+      try {
+        link_.write(probe);
+      } catch (const DeviceError& e) {
+        drop_connection(e.what());
+        disconnect_reported_ = true;
+        throw;
+      }
+      const double deadline = clock_.now_s() + config_.command_timeout_s;
+      bool refused = false;
+      for (;;) {
+        // After a refusal (perhaps of the probe itself) a quiet line means: ask again.
+        const double until = refused ? std::min(deadline, clock_.now_s() + kQuietS) : deadline;
+        const std::optional<PtuReply> r = next_reply(until);
+        if (!r) break;
+        const auto value = exact<double>(*r);
+        if (value && std::abs(*value - pan_.arcsec_per_step) < 1e-3) {
+          synced = true;
+          break;
+        }
+        note(*r);
+        refused = refused || r->kind == PtuReply::Kind::kError;
+      }
     }
-    for (;;) {
-      const std::optional<PtuReply> r = next_reply(deadline);
-      if (!r) {
-        ++metrics_.timeouts;
-        raise(DeviceErrorKind::kTimeout, "no answer while resynchronising");
-      }
-      const auto value = exact<double>(*r);
-      if (value && std::abs(*value - pan_.arcsec_per_step) < 1e-3) break;
-      if (r->kind == PtuReply::Kind::kLimitHit) {
-        ++metrics_.limit_hits;
-        limit_hit_ = r->axis;
-      }
+    if (!synced) {
+      ++metrics_.timeouts;
+      raise(DeviceErrorKind::kTimeout, "no answer while resynchronising");
     }
   }
   // Drain until quiet: answers to earlier probes, a banner, echo.
   for (;;) {
     const std::optional<PtuReply> r = next_reply(clock_.now_s() + kQuietS);
     if (!r) break;
-    if (r->kind == PtuReply::Kind::kLimitHit) {
-      ++metrics_.limit_hits;
-      limit_hit_ = r->axis;
-    }
+    note(*r);
   }
   needs_resync_ = false;
 }
@@ -470,16 +483,47 @@ bool PtuDriver::readings_agree(const StepReading& a, const StepReading& b, doubl
 }
 
 PtuDriver::StepReading PtuDriver::read_steps() {
+  const std::vector<std::string> query = {ptu::format_position_query(Axis::kPan),
+                                          ptu::format_position_query(Axis::kTilt)};
+  const std::size_t query_bytes = query[0].size() + query[1].size();
   std::optional<StepReading> candidate;
+  DeviceErrorKind failure = DeviceErrorKind::kProtocol;
+  std::string detail = "no reading";
   for (int attempt = 0; attempt <= config_.attempts; ++attempt) {
+    if (attempt > 0) ++metrics_.retries;
     // Both axes in one write, so the two are read as close together as the line allows.
     const double t0 = clock_.now_s();
-    const auto replies = command(
-        {ptu::format_position_query(Axis::kPan), ptu::format_position_query(Axis::kTilt)},
-        "position", [](const PtuReply& r) { return exact<std::int32_t>(r).has_value(); });
+    std::vector<PtuReply> replies;
+    try {
+      replies = exchange(query, config_.command_timeout_s);
+    } catch (const DeviceError& e) {
+      if (e.kind() == DeviceErrorKind::kDisconnected) throw;
+      failure = e.kind();
+      detail = e.what();
+      continue;
+    }
+    const std::optional<std::int32_t> p = exact<std::int32_t>(replies[0]);
+    const std::optional<std::int32_t> t = exact<std::int32_t>(replies[1]);
+    if (!p || !t) {
+      for (const PtuReply& r : replies) {
+        if (r.kind == PtuReply::Kind::kError) {
+          ++metrics_.refusals;
+        } else {
+          ++metrics_.garbled;
+          needs_resync_ = true;
+        }
+      }
+      failure = DeviceErrorKind::kProtocol;
+      detail = "no position in '" + replies[0].text + "', '" + replies[1].text + "'";
+      continue;
+    }
     const double t1 = clock_.now_s();
-    const StepReading r{0.5 * (t0 + t1), *exact<std::int32_t>(replies[0]),
-                        *exact<std::int32_t>(replies[1])};
+    // The unit samples an axis when its query's delimiter arrives: the tilt (the axis
+    // that moves during a sweep) once the whole query is on the line, the pan three
+    // bytes earlier.
+    const double stamp = std::min(
+        t1, t0 + static_cast<double>(query_bytes) * link_.byte_time_s() + config_.sample_latency_s);
+    const StepReading r{stamp, *p, *t};
     const double window = t1 - t0;  // the unit took its reading somewhere in here
     const double dt = last_read_ ? std::abs(r.stamp_s - last_read_->stamp_s) + window : 0.0;
     const bool plausible = axis_plausible(Axis::kPan, r.pan, dt) &&
@@ -498,9 +542,11 @@ PtuDriver::StepReading PtuDriver::read_steps() {
       return r;
     }
     ++metrics_.implausible_positions;
+    failure = DeviceErrorKind::kProtocol;
+    detail = "readings disagree or lie outside the limits";
     candidate = r;
   }
-  raise(DeviceErrorKind::kProtocol, "position: readings disagree or lie outside the limits");
+  raise(failure, "position: " + detail);
 }
 
 PanTiltSample PtuDriver::position() {

@@ -44,6 +44,9 @@ struct PtuConfig {
   /// target exactly.) The protocol has no checksum: a digit changed or lost by the line
   /// is caught by these checks unless its error is within them.
   double plausibility_margin_deg = 0.1;
+  /// Time from a query's arrival at the unit to its sampling of the position, s. Not
+  /// published; 0 until measured on a unit (docs/protocols.md).
+  double sample_latency_s = 0.0;
   double reconnect_initial_s = 0.2;
   double reconnect_max_s = 5.0;
 };
@@ -85,6 +88,9 @@ class PtuDriver final : public PanTilt {
   /// "A": waits for the last move to finish. Throws kFault when a limit switch stopped
   /// an axis since the move began ("!P" / "!T").
   void wait(double timeout_s) override;
+  /// Both axes in one query ("PP TP "), stamped when the unit sampled the tilt: the
+  /// query's bytes on the line after the write, plus sample_latency_s (closer to the
+  /// sampling than the middle of the round trip, which the reply's length would skew).
   PanTiltSample position() override;
   bool moving() override;
   void halt() override;
@@ -111,7 +117,7 @@ class PtuDriver final : public PanTilt {
                                      double timeout_s = -1.0);
   void resync();
   std::optional<ptu::PtuReply> next_reply(double deadline_s);
-  /// A position read in steps, stamped with the middle of the query.
+  /// A position read in steps, stamped with the moment the unit sampled the tilt.
   struct StepReading {
     double stamp_s = 0.0;
     std::int32_t pan = 0;

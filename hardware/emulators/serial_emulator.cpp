@@ -11,6 +11,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
+#include <deque>
 #include <stdexcept>
 #include <system_error>
 
@@ -126,6 +127,7 @@ void SerialEmulator::disappear() {
   close_pty();
   out_.clear();
   out_head_ = 0;
+  in_.clear();
   ++counters_.disappearances;
 }
 
@@ -141,6 +143,7 @@ void SerialEmulator::power_cycle() {
   std::lock_guard lock(mutex_);
   out_.clear();
   out_head_ = 0;
+  in_.clear();
   on_power_on(Clock::now());
 }
 
@@ -236,11 +239,12 @@ void SerialEmulator::run() {
     int timeout_ms = kPollMs;
     {
       std::lock_guard lock(mutex_);
-      if (out_head_ < out_.size()) {
-        const auto wait =
-            std::chrono::ceil<std::chrono::milliseconds>(line_free_at_ - Clock::now());
-        timeout_ms = static_cast<int>(std::clamp<std::int64_t>(wait.count() - 1, 0, kPollMs));
-      }
+      const auto until = [](Clock::time_point t) {
+        const auto wait = std::chrono::ceil<std::chrono::milliseconds>(t - Clock::now());
+        return static_cast<int>(std::clamp<std::int64_t>(wait.count() - 1, 0, kPollMs));
+      };
+      if (out_head_ < out_.size()) timeout_ms = until(line_free_at_);
+      if (!in_.empty()) timeout_ms = std::min(timeout_ms, until(in_.front().first));
     }
     pollfd pfd{fd, POLLIN, 0};
     ::poll(&pfd, 1, timeout_ms);
@@ -257,9 +261,24 @@ void SerialEmulator::run() {
         } else if (!host_baud_matches()) {
           counters_.mismatched_bytes += count;  // the device cannot frame these
         } else {
-          on_input(std::span(buffer.data(), count), now);
+          // A pty delivers the host's bytes at once; on a line each takes its time.
+          const auto byte_time = std::chrono::duration_cast<Clock::duration>(
+              std::chrono::duration<double>(10.0 / line_baud()));
+          for (std::size_t i = 0; i < count; ++i) {
+            in_free_at_ = std::max(in_free_at_, now) + byte_time;
+            in_.push_back({in_free_at_, buffer[i]});
+          }
         }
       }
+    }
+    // Hand the device model the bytes that have fully arrived by now.
+    std::size_t arrived = 0;
+    while (arrived < in_.size() && in_[arrived].first <= now) ++arrived;
+    if (arrived > 0) {
+      std::vector<std::uint8_t> bytes(arrived);
+      for (std::size_t i = 0; i < arrived; ++i) bytes[i] = in_[i].second;
+      in_.erase(in_.begin(), in_.begin() + static_cast<std::ptrdiff_t>(arrived));
+      on_input(bytes, now);
     }
     on_tick(now);
     pump_output(now);

@@ -3,19 +3,22 @@
 // A serial device on a pseudo-terminal: the common part of the protocol emulators. It
 // owns the pty and a thread that reads what the host writes, lets the device model
 // answer, and writes the answer paced at the device's baud rate (a pty has no baud
-// limit, a real line does), through fault injection. The host opens device_path(), a
+// limit, a real line does), through fault injection; the host's bytes reach the model
+// at the line rate too. The host opens device_path(), a
 // symlink to the pty's slave side, the way udev gives a USB-serial adapter a stable
 // name; disappear() and reappear() model unplugging and plugging the device.
 
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <deque>
 #include <mutex>
 #include <random>
 #include <span>
 #include <string>
 #include <string_view>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace patrol::emulators {
@@ -102,6 +105,10 @@ class SerialEmulator {
   std::string temp_dir_;  ///< removed on destruction when we created it
   int master_fd_ = -1;
   int slave_fd_ = -1;              ///< kept open so the master never sees EIO between host opens
+  /// Host bytes with the time each has fully arrived at the line rate: the model sees a
+  /// byte only then, as a device on a real line would.
+  std::deque<std::pair<Clock::time_point, std::uint8_t>> in_;
+  Clock::time_point in_free_at_{};
   std::vector<std::uint8_t> out_;  ///< queued output
   std::size_t out_head_ = 0;
   Clock::time_point line_free_at_{};

@@ -15,3 +15,7 @@ patrol_unit_test(test_lms200_driver drivers/lms200_driver_test.cpp
 patrol_unit_test(test_ptu_driver drivers/ptu_driver_test.cpp LIBS patrol_drivers patrol_emulators)
 patrol_unit_test(test_opencv_camera drivers/opencv_camera_test.cpp
   LIBS patrol_drivers opencv_imgcodecs)
+patrol_unit_test(test_world_ranges emulators/world_ranges_test.cpp
+  LIBS patrol_emulators patrol_drivers patrol_sim_devices)
+patrol_unit_test(test_acquisition_on_emulators drivers/acquisition_on_emulators_test.cpp
+  LIBS patrol_drivers patrol_emulators opencv_imgcodecs)

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <thread>
 
@@ -126,28 +127,34 @@ TEST(Lms200Emulator, PacesOutputAtTheLineRate) {
   Link link(emulator);
   ASSERT_TRUE(Link::reply(link.request(encode_set_variant({100, 100}))));
   // Time from the first byte of the answer (the ACK) to the end of the scan telegram,
-  // so that a late start of either thread does not count.
-  link.client.write(encode_single_scan());
-  std::vector<std::uint8_t> raw;
-  std::optional<Clock::time_point> first;
-  std::size_t fed = 0;
-  std::vector<DecoderEvent> events;
-  link.client.read_until(raw, 2000ms, [&](const std::vector<std::uint8_t>& all) {
-    if (!all.empty() && !first) first = Clock::now();
-    link.decoder.feed(std::span(all).subspan(fed), events);
-    fed = all.size();
-    return Link::reply(events).has_value();
-  });
-  const double spread = std::chrono::duration<double>(Clock::now() - *first).count();
-  const auto r = Link::reply(events);
-  ASSERT_TRUE(r && std::holds_alternative<ScanReply>(*r));
+  // so that a late start of either thread does not count. The shortest of three: a
+  // thread stalled on a loaded machine stretches one run, a wrong pace stretches all.
+  double shortest = 1e9;
+  for (int run = 0; run < 3; ++run) {
+    link.client.write(encode_single_scan());
+    std::vector<std::uint8_t> raw;
+    std::optional<Clock::time_point> first;
+    std::size_t fed = 0;
+    std::vector<DecoderEvent> events;
+    link.client.read_until(raw, 2000ms, [&](const std::vector<std::uint8_t>& all) {
+      if (!all.empty() && !first) first = Clock::now();
+      link.decoder.feed(std::span(all).subspan(fed), events);
+      fed = all.size();
+      return Link::reply(events).has_value();
+    });
+    ASSERT_TRUE(first.has_value());
+    const auto r = Link::reply(events);
+    ASSERT_TRUE(r && std::holds_alternative<ScanReply>(*r));
+    shortest = std::min(shortest, std::chrono::duration<double>(Clock::now() - *first).count());
+  }
   // After the ACK: 4 header + 1 command + 2 count + 101 * 2 values + 1 status + 2 CRC
   // = 212 bytes of 10 bits at 9600 Bd = 0.221 s. Chunks may leave up to 1 ms early
-  // (lower bound 90 %); the upper bound (x1.5 + 50 ms) only guards against a wrong bit
-  // count per byte, since a loaded 2-core machine can stall either thread.
+  // (lower bound 90 %: 8 bits per byte instead of 10 would fail it); the upper bound
+  // (x1.5 + 50 ms = 0.38 s) catches pacing at half the rate (0.44 s) while leaving room
+  // for a 2-core machine's scheduling within the shortest run.
   const double line_s = 212 * 10.0 / 9600.0;
-  EXPECT_GT(spread, 0.9 * line_s);
-  EXPECT_LT(spread, 1.5 * line_s + 0.05);
+  EXPECT_GT(shortest, 0.9 * line_s);
+  EXPECT_LT(shortest, 1.5 * line_s + 0.05);
 }
 
 TEST(Lms200Emulator, SingleScanCarriesTheCallbacksRanges) {

@@ -182,7 +182,9 @@ TEST(PtuEmulator, CorruptedAndDroppedBytesNeverWedgeTheParser) {
   emulator.set_faults({.corrupt_byte_probability = 0.05, .drop_byte_probability = 0.05});
   std::string many;
   for (int i = 0; i < 40; ++i) many += "PR ";
-  link.exchange(many, 40, 800ms);
+  // 120 bytes in (125 ms at 9600 Bd) and 40 replies of 12 bytes out (500 ms): wait
+  // long enough that no reply of these is still on the line for the check below.
+  link.exchange(many, 40, 1500ms);
   emulator.set_faults({});
   link.exchange("\r", 0, 100ms);  // end any line a dropped LF left open
   const auto r = link.exchange("PN ", 1);
