@@ -1,7 +1,7 @@
 add_executable(patrolctl main.cpp cli.cpp cloud_commands.cpp dataset_commands.cpp db_commands.cpp
-  model_commands.cpp scan_commands.cpp)
+  emulate_commands.cpp model_commands.cpp scan_commands.cpp)
 target_include_directories(patrolctl PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(patrolctl PRIVATE patrol_dataset patrol_storage patrol_core
+target_link_libraries(patrolctl PRIVATE patrol_dataset patrol_storage patrol_core patrol_emulators
   Boost::program_options nlohmann_json::nlohmann_json opencv_imgproc opencv_imgcodecs
   patrol_warnings)
 if(TARGET patrol_sim_devices)

@@ -62,5 +62,7 @@ int db_backup(const std::vector<std::string>& args);
 int cloud_render(const std::vector<std::string>& args);
 int model_build(const std::vector<std::string>& args);
 int register_scans(const std::vector<std::string>& args);
+int emulate_lms200(const std::vector<std::string>& args);
+int emulate_ptu(const std::vector<std::string>& args);
 
 }  // namespace patrol::cli
