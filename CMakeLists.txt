@@ -22,12 +22,15 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBSERIAL REQUIRED IMPORTED_TARGET libserial)
 find_package(Threads REQUIRED)
 
+include(GNUInstallDirs)
 include(cmake/PatrolWarnings.cmake)
 
 add_subdirectory(core)
 add_subdirectory(hardware)
 add_subdirectory(storage)
+add_subdirectory(api)
 add_subdirectory(daemon)
+add_subdirectory(systemd)
 
 if(PATROL_BUILD_TESTS)
   enable_testing()

@@ -1,2 +1,4 @@
 add_subdirectory(webhooks)
+add_subdirectory(service)
+add_subdirectory(patrold)
 add_subdirectory(patrolctl)

@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libopencv-dev libboost-dev libboost-program-options-dev
   libsqlite3-dev libsqlitecpp-dev libspdlog-dev libserial-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libssl-dev libyaml-cpp-dev libsystemd-dev
 )
 # Extra groups: scripts ask for them by name (e.g. `install-deps.sh browser`).
 for group in "$@"; do

@@ -3,8 +3,10 @@ find_package(SQLiteCpp REQUIRED)
 add_library(patrol_storage
   alarm_repository.cpp
   audit_log.cpp
+  counts.cpp
   database.cpp
   event_log.cpp
+  job_repository.cpp
   migrations.cpp
   token_repository.cpp
   webhook_repository.cpp

@@ -1,7 +1,8 @@
-add_executable(patrolctl main.cpp cli.cpp dataset_commands.cpp scan_commands.cpp)
+add_executable(patrolctl main.cpp cli.cpp dataset_commands.cpp scan_commands.cpp
+  token_commands.cpp)
 target_include_directories(patrolctl PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(patrolctl PRIVATE patrol_dataset patrol_core Boost::program_options
-  patrol_warnings)
+target_link_libraries(patrolctl PRIVATE patrol_dataset patrol_core patrol_api patrol_storage
+  Boost::program_options patrol_warnings)
 if(TARGET patrol_sim_devices)
   target_sources(patrolctl PRIVATE sim_commands.cpp)
   target_link_libraries(patrolctl PRIVATE patrol_sim_devices patrol_hardware opencv_imgcodecs)

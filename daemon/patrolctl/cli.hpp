@@ -53,5 +53,8 @@ int sim_render(const std::vector<std::string>& args);
 int scan_colourise(const std::vector<std::string>& args);
 int dataset_import_rgbd(const std::vector<std::string>& args);
 int dataset_check(const std::vector<std::string>& args);
+int token_create(const std::vector<std::string>& args);
+int token_list(const std::vector<std::string>& args);
+int token_revoke(const std::vector<std::string>& args);
 
 }  // namespace patrol::cli

@@ -1,4 +1,4 @@
-// patrolctl: the command-line tool for datasets, the simulator and scans.
+// patrolctl: the command-line tool for datasets, the simulator, scans and API tokens.
 #include <iostream>
 #include <map>
 #include <string>
@@ -23,6 +23,9 @@ const std::map<std::string, Entry>& commands() {
       {"scan colourise", {scan_colourise, "write the coloured cloud of one scan as PLY"}},
       {"dataset import-rgbd", {dataset_import_rgbd, "import a folder of RGB-D frames"}},
       {"dataset check", {dataset_check, "read and validate every scan of a dataset"}},
+      {"token create", {token_create, "create an API token (printed once) with a role"}},
+      {"token list", {token_list, "list API tokens and their roles"}},
+      {"token revoke", {token_revoke, "revoke an API token by name"}},
   };
   return table;
 }

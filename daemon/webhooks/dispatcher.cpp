@@ -124,6 +124,7 @@ asio::awaitable<void> Dispatcher::loop() {
 
 asio::awaitable<void> Dispatcher::deliver(storage::Delivery delivery) {
   const Outcome out = co_await send(delivery);
+  if (observer_) observer_(delivery, out);
   try {
     if (out.delivered) {
       repository_.mark_delivered(delivery.id, *out.status, now_());

@@ -58,6 +58,12 @@ class Dispatcher {
   /// One delivery attempt; exposed for tests and the webhook "test" endpoint.
   boost::asio::awaitable<Outcome> send(const storage::Delivery& delivery);
 
+  /// Called on the dispatcher's io_context after every outbox delivery attempt (metrics,
+  /// logs). Set it before start().
+  void set_observer(std::function<void(const storage::Delivery&, const Outcome&)> observer) {
+    observer_ = std::move(observer);
+  }
+
  private:
   boost::asio::awaitable<void> loop();
   boost::asio::awaitable<void> deliver(storage::Delivery delivery);
@@ -70,6 +76,7 @@ class Dispatcher {
   boost::asio::ssl::context tls_;
   boost::asio::steady_timer wakeup_;
   bool stopping_ = false;
+  std::function<void(const storage::Delivery&, const Outcome&)> observer_;
 };
 
 /// The JSON body a delivery carries: {"type", "timestamp" (RFC 3339), "data"}.

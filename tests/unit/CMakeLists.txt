@@ -1,4 +1,5 @@
 add_subdirectory(core)
 add_subdirectory(hardware)
 add_subdirectory(storage)
+add_subdirectory(api)
 add_subdirectory(daemon)

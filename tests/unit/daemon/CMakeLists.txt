@@ -2,3 +2,5 @@ patrol_unit_test(test_webhook_signature webhooks/signature_test.cpp LIBS patrol_
 patrol_unit_test(test_destination_policy webhooks/destination_policy_test.cpp LIBS patrol_webhooks)
 patrol_unit_test(test_webhook_dispatcher webhooks/dispatcher_test.cpp LIBS patrol_webhooks)
 target_compile_options(test_webhook_dispatcher PRIVATE -Wno-mismatched-new-delete)
+patrol_unit_test(test_daemon_config service/config_test.cpp LIBS patrol_service)
+patrol_unit_test(test_job_pool service/job_pool_test.cpp LIBS patrol_service)

@@ -1,0 +1,66 @@
+#pragma once
+
+// The seam through which the teach / patrol / detection pipeline (issue 7's models,
+// patrols and detections routes) plugs into the API once acquisition, registration and
+// detection are integrated in the daemon. Nothing implements it yet, and the router
+// registers none of those routes until something does: the API answers 404 for them
+// rather than pretend.
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "api/auth.hpp"
+#include "storage/alarm_repository.hpp"
+
+namespace patrol::api {
+
+/// A robot pose in the map frame, as a request may give the odometry of a stop.
+struct PoseInput {
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double yaw_rad = 0.0;
+};
+
+class PipelineService {
+ public:
+  virtual ~PipelineService() = default;
+
+  // Teach: POST/GET /models, GET/DELETE /models/{id}, POST /models/{id}/scans,
+  // POST /models/{id}/build, GET /models/{id}/cloud.
+  virtual nlohmann::json create_model(const std::string& name, const nlohmann::json& params,
+                                      const Principal& by) = 0;
+  virtual storage::Page<nlohmann::json> list_models(int limit,
+                                                    std::optional<std::int64_t> cursor) = 0;
+  virtual std::optional<nlohmann::json> find_model(std::int64_t id) = 0;
+  virtual bool delete_model(std::int64_t id, const Principal& by) = 0;
+  /// Acquires one reference scan at the robot's current stop (a job id).
+  virtual std::int64_t acquire_reference_scan(std::int64_t model_id,
+                                              std::optional<PoseInput> odometry,
+                                              const Principal& by) = 0;
+  virtual std::int64_t build_model(std::int64_t model_id, const Principal& by) = 0;
+  /// Binary little-endian PLY of the model's points, voxel-decimated to `voxel_m` (> 0).
+  virtual std::optional<std::string> model_cloud_ply(std::int64_t model_id,
+                                                     std::optional<double> voxel_m) = 0;
+
+  // Patrol: POST /patrols, GET /patrols/{id}, POST /patrols/{id}/scans,
+  // POST /patrols/{id}/finish, POST /patrols/{id}/run (simulation only).
+  virtual nlohmann::json start_patrol(std::int64_t model_id, const Principal& by) = 0;
+  virtual std::optional<nlohmann::json> find_patrol(std::int64_t id) = 0;
+  virtual std::int64_t patrol_scan(std::int64_t patrol_id, std::optional<PoseInput> odometry,
+                                   const Principal& by) = 0;
+  virtual std::int64_t finish_patrol(std::int64_t patrol_id, const Principal& by) = 0;
+  virtual std::int64_t run_patrol(std::int64_t patrol_id, const std::vector<PoseInput>& route,
+                                  const Principal& by) = 0;
+
+  // Detections: GET /detections/{id}, /detections/{id}/cloud, /detections/{id}/regions;
+  // alarm evidence: GET /alarms/{id}/evidence/{current|reference}.
+  virtual std::optional<nlohmann::json> find_detection(std::int64_t id) = 0;
+  virtual std::optional<std::string> detection_cloud_ply(std::int64_t id) = 0;
+  virtual std::optional<nlohmann::json> detection_regions(std::int64_t id) = 0;
+  virtual std::optional<std::string> alarm_evidence_png(std::int64_t alarm_id, bool reference) = 0;
+};
+
+}  // namespace patrol::api

@@ -1,0 +1,12 @@
+# patrol_service: what patrold is made of (configuration, job pool, operations, systemd
+# notification, logging, the run loop), as a library so tests drive it without a process.
+pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+find_package(yaml-cpp REQUIRED)
+add_library(patrol_service app.cpp config.cpp job_pool.cpp logging.cpp operations.cpp
+  systemd_notify.cpp)
+target_include_directories(patrol_service PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(patrol_service PRIVATE PATROL_VERSION="${PROJECT_VERSION}")
+target_link_libraries(patrol_service
+  PUBLIC patrol_api patrol_webhooks patrol_storage yaml-cpp
+  PRIVATE PkgConfig::LIBSYSTEMD patrol_warnings)
+target_compile_options(patrol_service PRIVATE -Wno-mismatched-new-delete)

@@ -1,0 +1,304 @@
+#include "daemon/service/config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <boost/asio/ip/address.hpp>
+#include <charconv>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <map>
+#include <sstream>
+
+namespace patrol::daemon {
+namespace {
+
+using Setter = std::function<void(const YAML::Node&, Config&, const std::string& where)>;
+
+std::string where_of(const std::string& origin, const YAML::Node& node, const std::string& key) {
+  const auto mark = node.Mark();
+  std::string w = origin;
+  if (mark.line >= 0) w += ":" + std::to_string(mark.line + 1);
+  return w + ": " + key;
+}
+
+template <typename T>
+T scalar(const YAML::Node& node, const std::string& where, const char* what) {
+  if (!node.IsScalar()) throw ConfigError(where + ": must be " + what);
+  try {
+    return node.as<T>();
+  } catch (const YAML::Exception&) {
+    throw ConfigError(where + ": '" + node.Scalar() + "' is not " + what);
+  }
+}
+
+template <typename T>
+Setter integer(T Config::*field, long long min, long long max) {
+  return [field, min, max](const YAML::Node& n, Config& c, const std::string& where) {
+    const auto v = scalar<long long>(n, where, "a whole number");
+    if (v < min || v > max) {
+      throw ConfigError(where + ": " + std::to_string(v) + " is outside " + std::to_string(min) +
+                        ".." + std::to_string(max));
+    }
+    c.*field = static_cast<T>(v);
+  };
+}
+
+/// A limit inside Config::limits or Config::dispatcher, through an accessor.
+template <typename Get>
+Setter integer_at(Get get, long long min, long long max) {
+  return [get, min, max](const YAML::Node& n, Config& c, const std::string& where) {
+    const auto v = scalar<long long>(n, where, "a whole number");
+    if (v < min || v > max) {
+      throw ConfigError(where + ": " + std::to_string(v) + " is outside " + std::to_string(min) +
+                        ".." + std::to_string(max));
+    }
+    get(c, v);
+  };
+}
+
+template <typename Get>
+Setter number_at(Get get, double min, double max) {
+  return [get, min, max](const YAML::Node& n, Config& c, const std::string& where) {
+    const auto v = scalar<double>(n, where, "a number");
+    if (!(v >= min && v <= max)) {
+      throw ConfigError(where + ": " + std::to_string(v) + " is outside " + std::to_string(min) +
+                        ".." + std::to_string(max));
+    }
+    get(c, v);
+  };
+}
+
+Setter boolean(bool Config::*field) {
+  return [field](const YAML::Node& n, Config& c, const std::string& where) {
+    c.*field = scalar<bool>(n, where, "true or false");
+  };
+}
+
+Setter path(std::filesystem::path Config::*field) {
+  return [field](const YAML::Node& n, Config& c, const std::string& where) {
+    c.*field = scalar<std::string>(n, where, "a path");
+  };
+}
+
+Setter optional_path(std::optional<std::filesystem::path> Config::*field) {
+  return [field](const YAML::Node& n, Config& c, const std::string& where) {
+    const auto s = scalar<std::string>(n, where, "a path");
+    c.*field = s.empty() ? std::nullopt : std::optional<std::filesystem::path>(s);
+  };
+}
+
+Setter string_list(std::vector<std::string> Config::*field) {
+  return [field](const YAML::Node& n, Config& c, const std::string& where) {
+    if (!n.IsSequence()) throw ConfigError(where + ": must be a list");
+    std::vector<std::string> out;
+    for (const auto& item : n) out.push_back(scalar<std::string>(item, where, "a string"));
+    c.*field = std::move(out);
+  };
+}
+
+using ms = std::chrono::milliseconds;
+constexpr long long kMaxMs = 24LL * 3600 * 1000;
+constexpr long long kMaxBytes = 1LL << 30;
+
+const std::map<std::string, Setter>& setters() {
+  static const std::map<std::string, Setter> table = {
+      {"listen",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         try {
+           parse_listen(scalar<std::string>(n, where, "HOST:PORT"), c);
+         } catch (const ConfigError& e) {
+           throw ConfigError(where + ": " + e.what());
+         }
+       }},
+      {"state_dir", path(&Config::state_dir)},
+      {"database.file",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         c.database_file = scalar<std::string>(n, where, "a file name");
+       }},
+      {"database.readers", integer(&Config::database_readers, 1, 64)},
+      {"database.busy_timeout_ms", integer(&Config::database_busy_timeout_ms, 0, 600'000)},
+      {"hardware.mode",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         const auto v = scalar<std::string>(n, where, "sim or devices");
+         if (v != "sim" && v != "devices") throw ConfigError(where + ": must be sim or devices");
+         c.hardware_mode = v;
+       }},
+      {"hardware.sim.scene", path(&Config::sim_scene)},
+      {"api.io_threads", integer(&Config::io_threads, 1, 64)},
+      {"api.allow_anonymous_loopback", boolean(&Config::allow_anonymous_loopback)},
+      {"api.web_root", optional_path(&Config::web_root)},
+      {"api.tls.certificate", optional_path(&Config::tls_certificate)},
+      {"api.tls.key", optional_path(&Config::tls_key)},
+      {"api.max_body_bytes",
+       integer_at([](Config& c, long long v) { c.limits.max_body_bytes = static_cast<std::size_t>(v); },
+                  1024, kMaxBytes)},
+      {"api.max_header_bytes",
+       integer_at(
+           [](Config& c, long long v) { c.limits.max_header_bytes = static_cast<std::size_t>(v); },
+           1024, 1 << 20)},
+      {"api.read_timeout_ms",
+       integer_at([](Config& c, long long v) { c.limits.read_timeout = ms(v); }, 100, kMaxMs)},
+      {"api.idle_timeout_ms",
+       integer_at([](Config& c, long long v) { c.limits.idle_timeout = ms(v); }, 100, kMaxMs)},
+      {"api.websocket.max_message_bytes",
+       integer_at([](Config& c,
+                     long long v) { c.limits.max_websocket_message_bytes = static_cast<std::size_t>(v); },
+                  128, kMaxBytes)},
+      {"api.websocket.idle_timeout_ms",
+       integer_at([](Config& c, long long v) { c.limits.websocket_idle_timeout = ms(v); }, 100,
+                  kMaxMs)},
+      {"api.websocket.send_queue",
+       integer_at(
+           [](Config& c, long long v) { c.limits.websocket_send_queue = static_cast<std::size_t>(v); },
+           1, 100'000)},
+      {"api.websocket.write_timeout_ms",
+       integer_at([](Config& c, long long v) { c.limits.websocket_write_timeout = ms(v); }, 10,
+                  kMaxMs)},
+      {"api.websocket.max_clients",
+       integer_at(
+           [](Config& c, long long v) { c.limits.max_websocket_clients = static_cast<std::size_t>(v); },
+           1, 100'000)},
+      {"api.max_json_depth",
+       integer_at([](Config& c, long long v) { c.limits.max_json_depth = static_cast<int>(v); }, 2,
+                  1000)},
+      {"api.default_page_size",
+       integer_at([](Config& c, long long v) { c.limits.default_page_size = static_cast<int>(v); },
+                  1, 10'000)},
+      {"api.max_page_size",
+       integer_at([](Config& c, long long v) { c.limits.max_page_size = static_cast<int>(v); }, 1,
+                  10'000)},
+      {"api.ticket_ttl_s",
+       integer_at([](Config& c, long long v) { c.limits.ticket_ttl = std::chrono::seconds(v); }, 1,
+                  3600)},
+      {"jobs.workers", integer(&Config::job_workers, 1, 64)},
+      {"jobs.queue", integer(&Config::job_queue, 1, 100'000)},
+      {"jobs.retry_after_s", integer(&Config::job_retry_after_s, 1, 3600)},
+      {"jobs.shutdown_grace_ms",
+       integer_at([](Config& c, long long v) { c.shutdown_grace = ms(v); }, 0, kMaxMs)},
+      {"webhooks.allowed_hosts", string_list(&Config::webhook_allowed_hosts)},
+      {"webhooks.allowed_networks", string_list(&Config::webhook_allowed_networks)},
+      {"webhooks.allow_loopback", boolean(&Config::webhook_allow_loopback)},
+      {"webhooks.timeout_ms",
+       integer_at([](Config& c, long long v) { c.dispatcher.timeout = ms(v); }, 100, 600'000)},
+      {"webhooks.batch",
+       integer_at([](Config& c, long long v) { c.dispatcher.batch = static_cast<int>(v); }, 1, 1000)},
+      {"webhooks.poll_ms",
+       integer_at([](Config& c, long long v) { c.dispatcher.idle_poll = ms(v); }, 10, kMaxMs)},
+      {"webhooks.backoff_initial_s",
+       number_at([](Config& c, double v) { c.dispatcher.backoff_initial_s = v; }, 0.01, 86'400)},
+      {"webhooks.backoff_factor",
+       number_at([](Config& c, double v) { c.dispatcher.backoff_factor = v; }, 1.0, 100)},
+      {"webhooks.backoff_max_s",
+       number_at([](Config& c, double v) { c.dispatcher.backoff_max_s = v; }, 0.01, 7 * 86'400)},
+      {"logging.level",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         const auto v = scalar<std::string>(n, where, "a log level");
+         for (const char* level : {"trace", "debug", "info", "warn", "error", "critical", "off"}) {
+           if (v == level) {
+             c.log_level = v;
+             return;
+           }
+         }
+         throw ConfigError(where + ": '" + v +
+                           "' is not trace, debug, info, warn, error, critical or off");
+       }},
+  };
+  return table;
+}
+
+void apply(const YAML::Node& node, const std::string& prefix, Config& config,
+           const std::string& origin) {
+  for (const auto& item : node) {
+    const std::string name = item.first.as<std::string>();
+    const std::string key = prefix.empty() ? name : prefix + "." + name;
+    const auto& table = setters();
+    const auto it = table.find(key);
+    if (it != table.end()) {
+      it->second(item.second, config, where_of(origin, item.second, key));
+      continue;
+    }
+    if (item.second.IsMap()) {
+      const bool is_section = std::any_of(table.begin(), table.end(), [&](const auto& entry) {
+        return entry.first.starts_with(key + ".");
+      });
+      if (is_section) {
+        apply(item.second, key, config, origin);
+        continue;
+      }
+    }
+    throw ConfigError(where_of(origin, item.first, key) +
+                      ": unknown key (docs/configuration.md lists the keys)");
+  }
+}
+
+}  // namespace
+
+std::filesystem::path Config::database_path() const {
+  const std::filesystem::path file(database_file);
+  return file.is_absolute() ? file : state_dir / file;
+}
+
+bool Config::listen_is_loopback() const {
+  boost::system::error_code ec;
+  const auto address = boost::asio::ip::make_address(listen_host, ec);
+  return !ec && address.is_loopback();
+}
+
+void parse_listen(const std::string& text, Config& config) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos) throw ConfigError("'" + text + "' is not HOST:PORT");
+  std::string host = text.substr(0, colon);
+  const std::string port = text.substr(colon + 1);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') {
+    host = host.substr(1, host.size() - 2);
+  }
+  if (host.empty()) host = "127.0.0.1";
+  unsigned value = 0;
+  const auto [ptr, ec] = std::from_chars(port.data(), port.data() + port.size(), value);
+  if (ec != std::errc() || ptr != port.data() + port.size() || value > 65535) {
+    throw ConfigError("'" + text + "': '" + port + "' is not a port (0..65535)");
+  }
+  boost::system::error_code bad;
+  boost::asio::ip::make_address(host, bad);
+  if (bad) throw ConfigError("'" + text + "': '" + host + "' is not an IP address");
+  config.listen_host = host;
+  config.listen_port = static_cast<std::uint16_t>(value);
+}
+
+Config parse_config(const std::string& yaml, const std::string& origin) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(origin + ": not valid YAML: " + e.what());
+  }
+  Config config;
+  if (root.IsNull()) return config;
+  if (!root.IsMap()) throw ConfigError(origin + ": the top level must be a mapping of keys");
+  apply(root, "", config, origin);
+  if (config.tls_certificate.has_value() != config.tls_key.has_value()) {
+    throw ConfigError(origin + ": api.tls.certificate and api.tls.key go together");
+  }
+  if (config.limits.default_page_size > config.limits.max_page_size) {
+    throw ConfigError(origin + ": api.default_page_size is larger than api.max_page_size");
+  }
+  return config;
+}
+
+Config load_config(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  if (!in) throw ConfigError(file.string() + ": cannot read the configuration file");
+  std::stringstream text;
+  text << in.rdbuf();
+  return parse_config(text.str(), file.string());
+}
+
+std::vector<std::string> config_keys() {
+  std::vector<std::string> keys;
+  for (const auto& [key, setter] : setters()) keys.push_back(key);
+  return keys;
+}
+
+}  // namespace patrol::daemon

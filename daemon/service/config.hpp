@@ -1,0 +1,81 @@
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "api/limits.hpp"
+#include "daemon/webhooks/dispatcher.hpp"
+
+namespace patrol::daemon {
+
+/// A configuration file or command line that cannot be used; the message names the file,
+/// the key and what is wrong with it.
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Everything patrold can be told, with the defaults it runs with when no file is given.
+/// docs/configuration.md documents every key; a test checks that it names each one.
+struct Config {
+  // --- where
+  std::string listen_host = "127.0.0.1";
+  std::uint16_t listen_port = 8080;
+  /// State directory: database, backups. Default ./var, or systemd's $STATE_DIRECTORY.
+  std::filesystem::path state_dir = "var";
+  std::string database_file = "patrol.db";  ///< relative to state_dir unless absolute
+  int database_readers = 4;
+  int database_busy_timeout_ms = 5000;
+
+  // --- hardware
+  std::string hardware_mode = "sim";  ///< "sim" (simulated devices) or "devices" (real)
+  std::filesystem::path sim_scene = "hardware/sim/scenes/paper_lab.json";
+
+  // --- api
+  int io_threads = 2;
+  api::Limits limits;
+  /// Without tokens, loopback clients act as admin: only in simulation on a loopback
+  /// listen address, and the log says so at start.
+  bool allow_anonymous_loopback = true;
+  std::optional<std::filesystem::path> web_root;
+  std::optional<std::filesystem::path> tls_certificate;
+  std::optional<std::filesystem::path> tls_key;
+
+  // --- jobs
+  int job_workers = 1;
+  std::size_t job_queue = 8;
+  int job_retry_after_s = 5;
+  std::chrono::milliseconds shutdown_grace{10'000};
+
+  // --- webhooks
+  std::vector<std::string> webhook_allowed_hosts;
+  std::vector<std::string> webhook_allowed_networks;
+  bool webhook_allow_loopback = false;
+  webhooks::DispatcherParams dispatcher;
+
+  // --- logging
+  std::string log_level = "info";
+
+  /// state_dir / database_file, unless database_file is absolute.
+  std::filesystem::path database_path() const;
+  bool listen_is_loopback() const;
+};
+
+/// Reads a YAML file over the defaults. Unknown keys, wrong types and out-of-range
+/// values are ConfigErrors naming the file, line and key.
+Config load_config(const std::filesystem::path& file);
+/// The same from YAML text (`origin` names it in errors).
+Config parse_config(const std::string& yaml, const std::string& origin);
+
+/// "HOST:PORT", "[v6]:PORT" or ":PORT"; ConfigError otherwise.
+void parse_listen(const std::string& text, Config& config);
+
+/// Every key the file may hold, dotted ("api.max_body_bytes"), for docs and tests.
+std::vector<std::string> config_keys();
+
+}  // namespace patrol::daemon

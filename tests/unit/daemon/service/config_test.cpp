@@ -1,0 +1,93 @@
+#include "daemon/service/config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+namespace patrol::daemon {
+namespace {
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST(Config, DefaultsAreTheSimulatedLoopbackDaemon) {
+  const Config c = parse_config("", "empty");
+  EXPECT_EQ(c.listen_host, "127.0.0.1");
+  EXPECT_EQ(c.listen_port, 8080);
+  EXPECT_EQ(c.state_dir, "var");
+  EXPECT_EQ(c.hardware_mode, "sim");
+  EXPECT_EQ(c.sim_scene, "hardware/sim/scenes/paper_lab.json");
+  EXPECT_TRUE(c.listen_is_loopback());
+  EXPECT_EQ(c.database_path(), std::filesystem::path("var") / "patrol.db");
+}
+
+TEST(Config, ReadsNestedKeys) {
+  const Config c = parse_config(R"(
+listen: "[::1]:9000"
+jobs: {workers: 3, queue: 20}
+api:
+  max_body_bytes: 4096
+  websocket: {send_queue: 10}
+webhooks:
+  allowed_networks: [10.0.0.0/8]
+  allow_loopback: true
+logging: {level: debug}
+)",
+                                "t.yaml");
+  EXPECT_EQ(c.listen_host, "::1");
+  EXPECT_EQ(c.listen_port, 9000);
+  EXPECT_EQ(c.job_workers, 3);
+  EXPECT_EQ(c.job_queue, 20U);
+  EXPECT_EQ(c.limits.max_body_bytes, 4096U);
+  EXPECT_EQ(c.limits.websocket_send_queue, 10U);
+  EXPECT_EQ(c.webhook_allowed_networks, std::vector<std::string>{"10.0.0.0/8"});
+  EXPECT_TRUE(c.webhook_allow_loopback);
+  EXPECT_EQ(c.log_level, "debug");
+}
+
+TEST(Config, ErrorsNameFileLineAndKey) {
+  auto message = [](const std::string& yaml) {
+    try {
+      parse_config(yaml, "bad.yaml");
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message("jobs:\n  wokers: 2\n").find("bad.yaml:2: jobs.wokers: unknown key"), 0U)
+      << message("jobs:\n  wokers: 2\n");
+  EXPECT_NE(message("jobs: {workers: many}").find("jobs.workers: 'many' is not a whole number"),
+            std::string::npos);
+  EXPECT_NE(message("jobs: {workers: 0}").find("outside 1..64"), std::string::npos);
+  EXPECT_NE(message("listen: localhost:80").find("is not an IP address"), std::string::npos);
+  EXPECT_NE(message("listen: 1.2.3.4:99999").find("is not a port"), std::string::npos);
+  EXPECT_NE(message("hardware: {mode: real}").find("must be sim or devices"), std::string::npos);
+  EXPECT_NE(message("api: {tls: {certificate: a.pem}}").find("go together"), std::string::npos);
+  EXPECT_NE(message("[1, 2]").find("top level"), std::string::npos);
+  EXPECT_NE(message("a: [").find("not valid YAML"), std::string::npos);
+}
+
+TEST(Config, EveryKeyIsDocumentedAndInTheExample) {
+  const std::string doc = read_file(PATROL_SOURCE_DIR "/docs/configuration.md");
+  const Config example = load_config(PATROL_SOURCE_DIR "/config/patrold.example.yaml");
+  for (const auto& key : config_keys()) {
+    EXPECT_NE(doc.find("| `" + key + "` |"), std::string::npos) << key << " is not documented";
+  }
+  // The example holds the defaults, so it documents them too.
+  const Config defaults;
+  EXPECT_EQ(example.listen_port, defaults.listen_port);
+  EXPECT_EQ(example.limits.max_body_bytes, defaults.limits.max_body_bytes);
+  EXPECT_EQ(example.limits.websocket_write_timeout, defaults.limits.websocket_write_timeout);
+  EXPECT_EQ(example.job_queue, defaults.job_queue);
+  EXPECT_EQ(example.dispatcher.timeout, defaults.dispatcher.timeout);
+  EXPECT_EQ(example.dispatcher.backoff_max_s, defaults.dispatcher.backoff_max_s);
+  EXPECT_FALSE(example.web_root.has_value());
+}
+
+}  // namespace
+}  // namespace patrol::daemon
