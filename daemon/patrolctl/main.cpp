@@ -1,4 +1,4 @@
-// patrolctl: the command-line tool for datasets, the simulator and scans.
+// patrolctl: the command-line tool for datasets, the simulator, scans and API tokens.
 #include <iostream>
 #include <map>
 #include <string>
@@ -32,6 +32,9 @@ const std::map<std::string, Entry>& commands() {
        {register_scans, "register every scan of a dataset against a model, no pose estimate"}},
       {"emulate lms200", {emulate_lms200, "emulate a SICK LMS 200 seeing a scene, on a pty"}},
       {"emulate ptu", {emulate_ptu, "emulate a FLIR/DP pan-tilt unit on a pty"}},
+      {"token create", {token_create, "create an API token (printed once) with a role"}},
+      {"token list", {token_list, "list API tokens and their roles"}},
+      {"token revoke", {token_revoke, "revoke an API token by name"}},
   };
   return table;
 }
