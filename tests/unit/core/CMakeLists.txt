@@ -14,3 +14,6 @@ patrol_unit_test(test_living_room_depth depth/living_room_depth_test.cpp
   LIBS patrol_core opencv_imgcodecs)
 patrol_unit_test(test_registration registration/registration_test.cpp
   LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_raw_scan scan/raw_scan_test.cpp LIBS patrol_core)
+patrol_unit_test(test_calibration scan/calibration_test.cpp LIBS patrol_core)
+patrol_unit_test(test_colourise scan/colourise_test.cpp LIBS patrol_core)
