@@ -76,7 +76,7 @@ TEST(Colourise, LinesArePlacedAtTheirInterpolatedTilt) {
     const double tilt = -5.0 + 5.0 * k;
     const Eigen::Vector3f expected(static_cast<float>(3.0 * std::cos(rad(tilt))), 0.0F,
                                    static_cast<float>(1.0 - 3.0 * std::sin(rad(tilt))));
-    const Eigen::Vector3f got = p[static_cast<std::size_t>(99 * k + 48)];
+    const Eigen::Vector3f got = p[99U * static_cast<std::size_t>(k) + 48U];
     EXPECT_LT((got - expected).norm(), 1e-5F) << "line " << k << ": " << got.transpose();
   }
   // Beam 100 (a = +50 deg, to the left) of the level line.
