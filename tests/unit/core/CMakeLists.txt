@@ -21,3 +21,6 @@ patrol_unit_test(test_model_builder model/model_builder_test.cpp
   LIBS patrol_core opencv_imgcodecs)
 patrol_unit_test(test_model_serialisation model/model_serialisation_test.cpp
   LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_raw_scan scan/raw_scan_test.cpp LIBS patrol_core)
+patrol_unit_test(test_calibration scan/calibration_test.cpp LIBS patrol_core)
+patrol_unit_test(test_colourise scan/colourise_test.cpp LIBS patrol_core)
