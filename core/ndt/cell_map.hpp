@@ -1,6 +1,7 @@
 #pragma once
 
-// Grid cell indices and a flat hash map keyed by them: internal to core/ndt.
+// Grid cell indices and a flat hash map keyed by them, shared by core/ndt (model cells)
+// and core/visibility (ray-count voxels).
 
 #include <Eigen/Core>
 #include <bit>
@@ -42,6 +43,14 @@ inline std::uint64_t pack(const CellIndex& c) {
   return (u(c.x) << (2 * kKeyBits)) | (u(c.y) << kKeyBits) | u(c.z);
 }
 
+/// The cell of a key made by pack().
+inline CellIndex unpack(std::uint64_t key) {
+  constexpr std::uint64_t kMask = (std::uint64_t{1} << kKeyBits) - 1;
+  const auto s = [](std::uint64_t v) { return static_cast<std::int32_t>(v) - kCellLimit; };
+  return CellIndex{s((key >> (2 * kKeyBits)) & kMask), s((key >> kKeyBits) & kMask),
+                   s(key & kMask)};
+}
+
 /// The cell holding `p` (no value for non-finite or out-of-range coordinates).
 inline std::optional<CellIndex> cell_of(const Eigen::Vector3f& p, float inv_cell_size) {
   const Eigen::Vector3f q = p * inv_cell_size;
@@ -71,6 +80,21 @@ class FlatCellMap {
       if (s.key == kEmptyKey) return nullptr;
     }
   }
+
+  Value* find(std::uint64_t key) {
+    return const_cast<Value*>(static_cast<const FlatCellMap&>(*this).find(key));
+  }
+
+  /// Calls f(key, value) for every entry, in slot order (not key order).
+  template <typename F>
+  void for_each(F&& f) const {
+    for (const Slot& s : slots_) {
+      if (s.key != kEmptyKey) f(s.key, s.value);
+    }
+  }
+
+  /// Bytes held by the table (slots, including the empty ones).
+  std::size_t memory_bytes() const { return slots_.capacity() * sizeof(Slot); }
 
   /// The value of `key`, inserting `value` first if the key is new; `inserted` says which.
   Value& find_or_insert(std::uint64_t key, const Value& value, bool& inserted) {

@@ -14,3 +14,4 @@ patrol_unit_test(test_living_room_depth depth/living_room_depth_test.cpp
   LIBS patrol_core opencv_imgcodecs)
 patrol_unit_test(test_registration registration/registration_test.cpp
   LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_visibility_map visibility/visibility_map_test.cpp LIBS patrol_core)

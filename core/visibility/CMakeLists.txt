@@ -1,0 +1,1 @@
+target_sources(patrol_core PRIVATE visibility_map.cpp visibility_serialisation.cpp)
