@@ -24,3 +24,4 @@ patrol_unit_test(test_model_serialisation model/model_serialisation_test.cpp
 patrol_unit_test(test_raw_scan scan/raw_scan_test.cpp LIBS patrol_core)
 patrol_unit_test(test_calibration scan/calibration_test.cpp LIBS patrol_core)
 patrol_unit_test(test_colourise scan/colourise_test.cpp LIBS patrol_core)
+patrol_unit_test(test_visibility_map visibility/visibility_map_test.cpp LIBS patrol_core)
