@@ -7,12 +7,16 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <functional>
+#include <limits>
 #include <map>
 #include <random>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -122,13 +126,22 @@ const PointCloud& room(std::size_t n, std::uint32_t seed) {
   return it->second;
 }
 
-const ColourNdt& model(std::size_t n, double cell) {
-  static std::map<std::pair<std::size_t, double>, ColourNdt> cache;
-  auto it = cache.find({n, cell});
+// Parameters of a case: cell (mm), spatial splitting, colour (statistics and splits).
+NdtParams params_of(std::int64_t cell_mm, bool split, bool colour) {
+  NdtParams p;
+  p.cell_size = static_cast<double>(cell_mm) / 1000.0;
+  p.split = split;
+  p.colour = colour;
+  return p;
+}
+
+const ColourNdt& model(std::size_t n, std::int64_t cell_mm, bool split_colour) {
+  static std::map<std::tuple<std::size_t, std::int64_t, bool>, ColourNdt> cache;
+  const auto key = std::make_tuple(n, cell_mm, split_colour);
+  auto it = cache.find(key);
   if (it == cache.end()) {
-    NdtParams p;
-    p.cell_size = cell;
-    it = cache.emplace(std::make_pair(n, cell), build_colour_ndt(room(n, 1), p).model).first;
+    const NdtParams p = params_of(cell_mm, split_colour, split_colour);
+    it = cache.emplace(key, build_colour_ndt(room(n, 1), p).model).first;
   }
   return it->second;
 }
@@ -153,17 +166,30 @@ template <typename Body>
   for (std::thread& th : pool) th.join();
 }
 
-// Args: points, cell (mm), split, colour.
+// Runs the build's tasks on `threads` threads, as the daemon's job pool would.
+NdtTaskRunner thread_runner(int threads) {
+  return [threads](std::size_t count, const std::function<void(std::size_t)>& task) {
+    std::atomic<std::size_t> next{0};
+    const auto work = [&] {
+      for (std::size_t i = next++; i < count; i = next++) task(i);
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+    work();
+    for (std::thread& th : pool) th.join();
+  };
+}
+
+// Args: points, cell (mm), split, colour, threads (0: all).
 void NdtBuild(benchmark::State& state) {
   const auto n = static_cast<std::size_t>(state.range(0));
   const PointCloud& cloud = room(n, 1);
-  NdtParams p;
-  p.cell_size = static_cast<double>(state.range(1)) / 1000.0;
-  p.split = state.range(2) != 0;
-  p.colour = state.range(3) != 0;
+  const NdtParams p = params_of(state.range(1), state.range(2) != 0, state.range(3) != 0);
+  const int threads = thread_count(state.range(4));
+  const NdtTaskRunner run = thread_runner(threads);
   NdtBuildStats stats;
   for (auto _ : state) {
-    NdtBuildResult r = build_colour_ndt(cloud, p);
+    NdtBuildResult r = threads == 1 ? build_colour_ndt(cloud, p) : build_colour_ndt(cloud, p, run);
     stats = r.stats;
     benchmark::DoNotOptimize(r.model);
   }
@@ -172,17 +198,19 @@ void NdtBuild(benchmark::State& state) {
   state.counters["cells"] = static_cast<double>(stats.model_cells);
   state.counters["splits"] = static_cast<double>(stats.spatial_splits);
   state.counters["colour_splits"] = static_cast<double>(stats.colour_splits);
+  state.counters["threads"] = threads;
 }
 
-// Args: points, cell (mm), neighbours (0 own cell, 1 near corner, 2 all 26), threads (0: all). A
-// second sampling of the room against the model of the first.
+// Args: points, cell (mm), split_colour (the model: 0 plain NDT, 1 split and colour),
+// neighbours (0 own cell, 1 near corner, 2 all 26), threads (0: all). A second sampling
+// of the room against the model of the first.
 void NdtQuery(benchmark::State& state) {
   const auto n = static_cast<std::size_t>(state.range(0));
-  const ColourNdt& m = model(n, static_cast<double>(state.range(1)) / 1000.0);
+  const ColourNdt& m = model(n, state.range(1), state.range(2) != 0);
   const PointCloud& cloud = room(n, 2);
   NdtQueryParams q;
-  q.neighbours = static_cast<NeighbourCandidates>(state.range(2));
-  const int threads = thread_count(state.range(3));
+  q.neighbours = static_cast<NeighbourCandidates>(state.range(3));
+  const int threads = thread_count(state.range(4));
   NdtScores out;
   out.resize(n);
   for (auto _ : state) {
@@ -271,22 +299,34 @@ void PclQuery(benchmark::State& state) {
 #endif
 
 // 1 M points: enough iterations for stable medians; 10 M: one iteration per repetition.
+// The machine is shared: a single-thread case's rate is per CPU second of its thread
+// (what it would get alone on a core), an all-threads case's per wall second (the only
+// clock that sees the other threads). `rest` ends with the threads argument when the
+// case has one.
 void add(const char* name, void (*fn)(benchmark::State&), const std::vector<std::string>& names,
          std::vector<std::vector<std::int64_t>> rest) {
   rest.insert(rest.begin(), {0});
+  const bool threaded = names.back() == "threads";
   for (bool big : {false, true}) {
     rest.front() = {big ? 10'000'000 : 1'000'000};
-    auto* b = benchmark::RegisterBenchmark(name, fn);
-    b->ArgNames(names)->ArgsProduct(rest)->Unit(benchmark::kMillisecond)->UseRealTime();
-    if (big) b->Iterations(1);
+    for (std::int64_t threads :
+         threaded ? std::vector<std::int64_t>{1, 0} : std::vector<std::int64_t>{1}) {
+      if (threaded) rest.back() = {threads};
+      auto* b = benchmark::RegisterBenchmark(name, fn);
+      b->ArgNames(names)->ArgsProduct(rest)->Unit(benchmark::kMillisecond);
+      if (threads != 1) b->UseRealTime();
+      if (big) b->Iterations(1);
+    }
   }
 }
 
 void register_all() {
-  add("NdtBuild", NdtBuild, {"points", "cell_mm", "split", "colour"}, {{500, 250}, {0, 1}, {0, 1}});
-  add("NdtQuery", NdtQuery, {"points", "cell_mm", "neighbours", "threads"},
-      {{500, 250}, {0, 1, 2}, {1, 0}});
+  add("NdtBuild", NdtBuild, {"points", "cell_mm", "split", "colour", "threads"},
+      {{500, 250}, {0, 1}, {0, 1}, {1, 0}});
+  add("NdtQuery", NdtQuery, {"points", "cell_mm", "split_colour", "neighbours", "threads"},
+      {{500, 250}, {0, 1}, {0, 1, 2}, {1, 0}});
 #ifdef PATROL_HAVE_PCL
+  // PCL's VoxelGridCovariance builds on one thread only.
   add("PclBuild", PclBuild, {"points", "cell_mm"}, {{500, 250}});
   add("PclQuery", PclQuery, {"points", "cell_mm", "threads"}, {{500, 250}, {1, 0}});
 #endif

@@ -9,6 +9,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <span>
@@ -181,11 +182,20 @@ struct NdtBuildResult {
   NdtBuildStats stats;
 };
 
+/// Runs task(i) for every i in [0, count) and returns when all have run, in any order
+/// and possibly concurrently: the caller's thread pool, since core starts no threads.
+using NdtTaskRunner =
+    std::function<void(std::size_t count, const std::function<void(std::size_t)>& task)>;
+
 /// Builds the Colour 3D-NDT of `cloud` (positions in the model frame; colours already
 /// normalised by the caller, see normalise_illumination). Points with colour_valid 0
 /// count spatially but not in colour statistics. Throws std::invalid_argument for
 /// parameters that make no sense.
 NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params = {});
+/// The same, its work split into tasks that `run` may run concurrently. The model is bit
+/// for bit the one of the sequential build, however the tasks are scheduled.
+NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params,
+                                const NdtTaskRunner& run);
 
 /// Throws std::invalid_argument naming the first parameter that makes no sense.
 void validate(const NdtParams& params);

@@ -5,8 +5,11 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <memory>
 #include <numeric>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -16,17 +19,6 @@ namespace patrol {
 namespace {
 
 using ndt_detail::FlatCellMap;
-
-// Mean and unbiased covariance (Eq. 2, 3) of the positions, and of the colours of the
-// coloured points, of one (sub-)cell.
-struct Moments {
-  std::size_t count = 0;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  std::size_t colour_count = 0;
-  Eigen::Vector3d colour_mean = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d colour_cov = Eigen::Matrix3d::Zero();
-};
 
 Eigen::Vector3d colour_of(Rgb c) { return {c.r * 1.0, c.g * 1.0, c.b * 1.0}; }
 
@@ -59,22 +51,126 @@ double largest(const Eigen::Vector3d& lambda, SplitCriterion c) {
   return c == SplitCriterion::kVariance ? a : std::sqrt(a);
 }
 
-class Fitter {
+// Sums for the mean and unbiased covariance (Eq. 2, 3) of a cell's positions, relative to
+// the cell's corner, and of the colours of its coloured points. Relative to the corner the
+// one-pass form loses nothing: offsets are below a cell, and the normal variance of a
+// wall, ~1e-5 m^2, is far above the double rounding of their squares (~1e-17 m^2).
+// Colours are 8-bit integers: their sums are exact in 64 bits. Scalars, upper triangles:
+// this runs once per point and dominates the build.
+struct Sums {
+  std::uint64_t n = 0;
+  double x = 0, y = 0, z = 0;
+  double xx = 0, xy = 0, xz = 0, yy = 0, yz = 0, zz = 0;
+  std::uint64_t cn = 0;
+  std::uint64_t r = 0, g = 0, b = 0;
+  std::uint64_t rr = 0, rg = 0, rb = 0, gg = 0, gb = 0, bb = 0;
+
+  void add(double dx, double dy, double dz) {
+    ++n;
+    x += dx;
+    y += dy;
+    z += dz;
+    xx += dx * dx;
+    xy += dx * dy;
+    xz += dx * dz;
+    yy += dy * dy;
+    yz += dy * dz;
+    zz += dz * dz;
+  }
+  void add(Rgb c) {
+    const std::uint64_t cr = c.r;
+    const std::uint64_t cg = c.g;
+    const std::uint64_t cb = c.b;
+    ++cn;
+    r += cr;
+    g += cg;
+    b += cb;
+    rr += cr * cr;
+    rg += cr * cg;
+    rb += cr * cb;
+    gg += cg * cg;
+    gb += cg * cb;
+    bb += cb * cb;
+  }
+  void add(const Eigen::Vector3f& p, const Eigen::Vector3d& corner) {
+    add(static_cast<double>(p.x()) - corner.x(), static_cast<double>(p.y()) - corner.y(),
+        static_cast<double>(p.z()) - corner.z());
+  }
+  // Field-wise a + sign b.
+  static Sums combine(const Sums& a, const Sums& o, bool subtract) {
+    Sums d = a;
+    const auto f = [subtract](auto& into, auto v) { into = subtract ? into - v : into + v; };
+    f(d.n, o.n);
+    f(d.x, o.x), f(d.y, o.y), f(d.z, o.z);
+    f(d.xx, o.xx), f(d.xy, o.xy), f(d.xz, o.xz), f(d.yy, o.yy), f(d.yz, o.yz), f(d.zz, o.zz);
+    f(d.cn, o.cn);
+    f(d.r, o.r), f(d.g, o.g), f(d.b, o.b);
+    f(d.rr, o.rr), f(d.rg, o.rg), f(d.rb, o.rb), f(d.gg, o.gg), f(d.gb, o.gb), f(d.bb, o.bb);
+    return d;
+  }
+  Sums minus(const Sums& o) const { return combine(*this, o, true); }
+  void add(const Sums& o) { *this = combine(*this, o, false); }
+};
+
+// Mean and unbiased covariance (Eq. 2, 3) of the positions, and of the colours of the
+// coloured points, of one (sub-)cell.
+struct Moments {
+  std::size_t count = 0;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();  // model frame
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  std::size_t colour_count = 0;
+  Eigen::Vector3d colour_mean = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d colour_cov = Eigen::Matrix3d::Zero();
+};
+
+// Covariance (Eq. 3) from a sum vector, sums of products (upper triangle) and count.
+Eigen::Matrix3d covariance(double n, const Eigen::Vector3d& mean, double xx, double xy, double xz,
+                           double yy, double yz, double zz) {
+  Eigen::Matrix3d c;
+  c << xx, xy, xz, xy, yy, yz, xz, yz, zz;
+  return (c - n * mean * mean.transpose()) / (n - 1);
+}
+
+Moments moments_of(const Sums& t, const Eigen::Vector3d& corner) {
+  Moments m;
+  m.count = static_cast<std::size_t>(t.n);
+  if (t.n == 0) return m;
+  const auto n = static_cast<double>(t.n);
+  const Eigen::Vector3d mean = Eigen::Vector3d(t.x, t.y, t.z) / n;
+  m.mean = corner + mean;
+  if (t.n > 1) m.cov = covariance(n, mean, t.xx, t.xy, t.xz, t.yy, t.yz, t.zz);
+  m.colour_count = static_cast<std::size_t>(t.cn);
+  if (t.cn == 0) return m;
+  const auto cn = static_cast<double>(t.cn);
+  const auto d = [](std::uint64_t v) { return static_cast<double>(v); };
+  m.colour_mean = Eigen::Vector3d(d(t.r), d(t.g), d(t.b)) / cn;
+  if (t.cn > 1) {
+    m.colour_cov =
+        covariance(cn, m.colour_mean, d(t.rr), d(t.rg), d(t.rb), d(t.gg), d(t.gb), d(t.bb));
+  }
+  return m;
+}
+
+// Fits the Gaussians of one grid cell (Sec. IV), splitting it adaptively (Sec. IV-A, C).
+class CellFitter {
  public:
-  Fitter(const PointCloud& cloud, const NdtParams& params, bool use_colour,
-         std::vector<NdtGaussian>& out, NdtBuildStats& stats)
+  CellFitter(const PointCloud& cloud, const NdtParams& params, bool use_colour,
+             std::vector<NdtGaussian>& out, NdtBuildStats& stats)
       : cloud_(cloud), params_(params), use_colour_(use_colour), out_(out), stats_(stats) {}
 
-  // Fits the points order[begin, end) of `cell`, splitting recursively.
-  void fit(std::uint32_t* begin, std::uint32_t* end, const CellIndex& cell, std::uint32_t depth) {
-    const Moments m = moments(begin, end);
+  // Whether a (sub-)cell with these moments wants a split (then fit() needs its points).
+  bool splits(const Moments& m) const { return wants_spatial_split(m) || wants_colour_split(m); }
+
+  // Fits the points order[begin, end) of `cell`, whose sums are `t`, splitting recursively.
+  void fit(std::uint32_t* begin, std::uint32_t* end, const CellIndex& cell,
+           const Eigen::Vector3d& corner, const Sums& t, std::uint32_t depth) {
+    const Moments m = moments_of(t, corner);
     const bool may_split = depth < params_.max_split_depth;
     const std::size_t min = params_.min_points;
 
     // Sec. IV-A: split where the ellipsoid is voluminous (Eq. 4), at the plane through the
     // mean orthogonal to the largest eigenvector (Eq. 5), each side refitted.
-    // The product of the eigenvalues is the determinant: no decomposition unless we split.
-    if (params_.split && volume(m.cov, params_.split_criterion) > params_.split_threshold) {
+    if (wants_spatial_split(m)) {
       if (!may_split) {
         ++stats_.depth_limited;
       } else {
@@ -88,8 +184,7 @@ class Fitter {
         if (static_cast<std::size_t>(mid - begin) >= min &&
             static_cast<std::size_t>(end - mid) >= min) {
           ++stats_.spatial_splits;
-          fit(begin, mid, cell, depth + 1);
-          fit(mid, end, cell, depth + 1);
+          split(begin, mid, end, cell, corner, t, depth);
           return;
         }
       }
@@ -97,90 +192,17 @@ class Fitter {
 
     // Sec. IV-C: split in colour space when the largest colour eigenvalue is large, the
     // same way (plane through the colour mean orthogonal to its largest eigenvector).
-    if (use_colour_ && params_.colour_split && m.colour_count >= min) {
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-      es.computeDirect(m.colour_cov);
-      if (largest(es.eigenvalues(), params_.colour_split_criterion) >
-          params_.colour_split_threshold) {
-        if (!may_split) {
-          ++stats_.depth_limited;
-        } else if (colour_split(begin, end, es.eigenvectors().col(2), m.colour_mean, cell, depth)) {
-          return;
-        }
+    if (wants_colour_split(m)) {
+      if (!may_split) {
+        ++stats_.depth_limited;
+      } else if (colour_split(begin, end, m, t, cell, corner, depth)) {
+        return;
       }
     }
     emit(m, cell);
   }
 
- private:
-  bool coloured(std::uint32_t i) const { return use_colour_ && cloud_.colour_valid[i] != 0; }
-
-  Moments moments(const std::uint32_t* begin, const std::uint32_t* end) const {
-    Moments m;
-    m.count = static_cast<std::size_t>(end - begin);
-    for (const std::uint32_t* it = begin; it != end; ++it) {
-      m.mean += cloud_.positions[*it].cast<double>();
-      if (coloured(*it)) {
-        m.colour_mean += colour_of(cloud_.colours[*it]);
-        ++m.colour_count;
-      }
-    }
-    m.mean /= static_cast<double>(m.count);
-    if (m.colour_count > 0) m.colour_mean /= static_cast<double>(m.colour_count);
-    // Second pass about the mean: a one-pass sum of squares loses the ~1e-5 m^2 normal
-    // variance of a wall against coordinates of tens of metres.
-    for (const std::uint32_t* it = begin; it != end; ++it) {
-      const Eigen::Vector3d d = cloud_.positions[*it].cast<double>() - m.mean;
-      m.cov.noalias() += d * d.transpose();
-      if (coloured(*it)) {
-        const Eigen::Vector3d dc = colour_of(cloud_.colours[*it]) - m.colour_mean;
-        m.colour_cov.noalias() += dc * dc.transpose();
-      }
-    }
-    if (m.count > 1) m.cov /= static_cast<double>(m.count - 1);
-    if (m.colour_count > 1) m.colour_cov /= static_cast<double>(m.colour_count - 1);
-    return m;
-  }
-
-  // Partitions coloured points by the colour plane; an uncoloured point joins the side
-  // whose (coloured) spatial mean is nearer, since it has no colour to decide by.
-  bool colour_split(std::uint32_t* begin, std::uint32_t* end, const Eigen::Vector3d& e,
-                    const Eigen::Vector3d& colour_mean, const CellIndex& cell,
-                    std::uint32_t depth) {
-    std::uint32_t* uncoloured =
-        std::partition(begin, end, [&](std::uint32_t i) { return coloured(i); });
-    std::uint32_t* mid = std::partition(begin, uncoloured, [&](std::uint32_t i) {
-      return e.dot(colour_of(cloud_.colours[i]) - colour_mean) < 0.0;
-    });
-    const std::size_t min = params_.min_points;
-    if (static_cast<std::size_t>(mid - begin) < min ||
-        static_cast<std::size_t>(uncoloured - mid) < min) {
-      return false;
-    }
-    if (uncoloured != end) {
-      const Eigen::Vector3d ma = mean_position(begin, mid);
-      const Eigen::Vector3d mb = mean_position(mid, uncoloured);
-      std::uint32_t* split_u = std::partition(uncoloured, end, [&](std::uint32_t i) {
-        const Eigen::Vector3d p = cloud_.positions[i].cast<double>();
-        return (p - ma).squaredNorm() <= (p - mb).squaredNorm();
-      });
-      // [a coloured | b coloured | a uncoloured | b uncoloured] -> a, then b.
-      std::rotate(mid, uncoloured, split_u);
-      mid += split_u - uncoloured;
-    }
-    ++stats_.colour_splits;
-    fit(begin, mid, cell, depth + 1);
-    fit(mid, end, cell, depth + 1);
-    return true;
-  }
-
-  Eigen::Vector3d mean_position(const std::uint32_t* begin, const std::uint32_t* end) const {
-    Eigen::Vector3d s = Eigen::Vector3d::Zero();
-    for (const std::uint32_t* it = begin; it != end; ++it)
-      s += cloud_.positions[*it].cast<double>();
-    return s / static_cast<double>(end - begin);
-  }
-
+  // The Gaussian of moments `m`, regularised.
   void emit(const Moments& m, const CellIndex& cell) {
     NdtGaussian g;
     g.cell = cell;
@@ -201,6 +223,78 @@ class Fitter {
     }
     stats_.used_points += m.count;
     out_.push_back(g);
+  }
+
+ private:
+  bool wants_spatial_split(const Moments& m) const {
+    return params_.split && volume(m.cov, params_.split_criterion) > params_.split_threshold;
+  }
+  bool wants_colour_split(const Moments& m) const {
+    if (!use_colour_ || !params_.colour_split || m.colour_count < params_.min_points) return false;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+    es.computeDirect(m.colour_cov, Eigen::EigenvaluesOnly);
+    return largest(es.eigenvalues(), params_.colour_split_criterion) >
+           params_.colour_split_threshold;
+  }
+
+  bool coloured(std::uint32_t i) const { return use_colour_ && cloud_.colour_valid[i] != 0; }
+
+  Sums sums(const std::uint32_t* begin, const std::uint32_t* end,
+            const Eigen::Vector3d& corner) const {
+    Sums t;
+    for (const std::uint32_t* it = begin; it != end; ++it) {
+      t.add(cloud_.positions[*it], corner);
+      if (coloured(*it)) t.add(cloud_.colours[*it]);
+    }
+    return t;
+  }
+
+  // Each side refitted (Sec. IV-A): one pass for one side, the other by difference.
+  void split(std::uint32_t* begin, std::uint32_t* mid, std::uint32_t* end, const CellIndex& cell,
+             const Eigen::Vector3d& corner, const Sums& t, std::uint32_t depth) {
+    const Sums left = sums(begin, mid, corner);
+    fit(begin, mid, cell, corner, left, depth + 1);
+    fit(mid, end, cell, corner, t.minus(left), depth + 1);
+  }
+
+  // Partitions coloured points by the colour plane; an uncoloured point joins the side
+  // whose (coloured) spatial mean is nearer, since it has no colour to decide by.
+  bool colour_split(std::uint32_t* begin, std::uint32_t* end, const Moments& m, const Sums& t,
+                    const CellIndex& cell, const Eigen::Vector3d& corner, std::uint32_t depth) {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+    es.computeDirect(m.colour_cov);
+    const Eigen::Vector3d e = es.eigenvectors().col(2);
+    std::uint32_t* uncoloured =
+        std::partition(begin, end, [&](std::uint32_t i) { return coloured(i); });
+    std::uint32_t* mid = std::partition(begin, uncoloured, [&](std::uint32_t i) {
+      return e.dot(colour_of(cloud_.colours[i]) - m.colour_mean) < 0.0;
+    });
+    const std::size_t min = params_.min_points;
+    if (static_cast<std::size_t>(mid - begin) < min ||
+        static_cast<std::size_t>(uncoloured - mid) < min) {
+      return false;
+    }
+    if (uncoloured != end) {
+      const Eigen::Vector3d ma = mean_position(begin, mid);
+      const Eigen::Vector3d mb = mean_position(mid, uncoloured);
+      std::uint32_t* split_u = std::partition(uncoloured, end, [&](std::uint32_t i) {
+        const Eigen::Vector3d p = cloud_.positions[i].cast<double>();
+        return (p - ma).squaredNorm() <= (p - mb).squaredNorm();
+      });
+      // [a coloured | b coloured | a uncoloured | b uncoloured] -> a, then b.
+      std::rotate(mid, uncoloured, split_u);
+      mid += split_u - uncoloured;
+    }
+    ++stats_.colour_splits;
+    split(begin, mid, end, cell, corner, t, depth);
+    return true;
+  }
+
+  Eigen::Vector3d mean_position(const std::uint32_t* begin, const std::uint32_t* end) const {
+    Eigen::Vector3d s = Eigen::Vector3d::Zero();
+    for (const std::uint32_t* it = begin; it != end; ++it)
+      s += cloud_.positions[*it].cast<double>();
+    return s / static_cast<double>(end - begin);
   }
 
   const PointCloud& cloud_;
@@ -241,7 +335,100 @@ void validate(const NdtParams& p) {
           "query.support_tolerance must be >= 0");
 }
 
+namespace {
+
+// Points per binning chunk. Fixed, so that the model does not depend on how many threads
+// run the chunks: each chunk's sums are merged in chunk order. Below 2^16, so that a
+// chunk's local cell ids fit 16 bits (with kNoCell).
+constexpr std::size_t kChunk = std::size_t{1} << 15;
+constexpr std::uint16_t kNoCell = std::numeric_limits<std::uint16_t>::max();
+constexpr std::size_t kNotGathered = std::numeric_limits<std::size_t>::max();
+
+// The cells one chunk of points falls into, with their sums.
+struct Chunk {
+  FlatCellMap<std::uint32_t> ids{256};  // cell key -> local cell
+  std::vector<std::uint64_t> keys;      // per local cell
+  std::vector<CellIndex> cells;
+  std::vector<Eigen::Vector3d> corners;
+  std::vector<Sums> sums;
+  std::vector<std::uint32_t> global;  // per local cell: the cell's global id
+  std::vector<std::size_t> cursor;    // per local cell: where its points go when gathered
+  std::size_t non_finite = 0;
+  std::size_t out_of_range = 0;
+};
+
+// Grid cells (Sec. IV) of points [first, last): the cell of each point (local[i]) and the
+// sums of each cell.
+void bin(const PointCloud& cloud, std::size_t first, std::size_t last, double cell_size,
+         bool use_colour, Chunk& chunk, std::uint16_t* local) {
+  const auto inv_cell = static_cast<float>(1.0 / cell_size);
+  // Consecutive points mostly share a cell, or alternate between two (a floor at z = 0).
+  std::uint64_t key0 = ndt_detail::kEmptyKey;
+  std::uint64_t key1 = ndt_detail::kEmptyKey;
+  std::uint32_t id0 = 0;
+  std::uint32_t id1 = 0;
+  for (std::size_t i = first; i < last; ++i) {
+    const Eigen::Vector3f& p = cloud.positions[i];
+    local[i] = kNoCell;
+    if (!p.allFinite()) {
+      ++chunk.non_finite;
+      continue;
+    }
+    const std::optional<CellIndex> c = ndt_detail::cell_of(p, inv_cell);
+    if (!c) {
+      ++chunk.out_of_range;
+      continue;
+    }
+    const std::uint64_t key = ndt_detail::pack(*c);
+    std::uint32_t id = id0;
+    if (key == key1) {
+      std::swap(key0, key1);
+      std::swap(id0, id1);
+      id = id0;
+    } else if (key != key0) {
+      bool inserted = false;
+      id = chunk.ids.find_or_insert(key, static_cast<std::uint32_t>(chunk.keys.size()), inserted);
+      if (inserted) {
+        chunk.keys.push_back(key);
+        chunk.cells.push_back(*c);
+        chunk.corners.push_back(Eigen::Vector3d(c->x, c->y, c->z) * cell_size);
+        chunk.sums.emplace_back();
+      }
+      key1 = key0;
+      id1 = id0;
+      key0 = key;
+      id0 = id;
+    }
+    const bool coloured = use_colour && cloud.colour_valid[i] != 0;
+    Sums& t = chunk.sums[id];
+    t.add(p, chunk.corners[id]);
+    if (coloured) t.add(cloud.colours[i]);
+    local[i] = static_cast<std::uint16_t>(id);
+  }
+}
+
+// The points [first, last) of the chunk's cells that split, at their cells' cursors.
+void gather(std::size_t first, std::size_t last, const std::uint16_t* local, Chunk& chunk,
+            std::uint32_t* order) {
+  for (std::size_t i = first; i < last; ++i) {
+    if (local[i] == kNoCell) continue;
+    std::size_t& cursor = chunk.cursor[local[i]];
+    if (cursor != kNotGathered) order[cursor++] = static_cast<std::uint32_t>(i);
+  }
+}
+
+void run_sequentially(std::size_t count, const std::function<void(std::size_t)>& task) {
+  for (std::size_t i = 0; i < count; ++i) task(i);
+}
+
+}  // namespace
+
 NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params) {
+  return build_colour_ndt(cloud, params, run_sequentially);
+}
+
+NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params,
+                                const NdtTaskRunner& run) {
   validate(params);
   assert(cloud.valid());
   if (cloud.size() >= std::numeric_limits<std::uint32_t>::max()) {
@@ -251,39 +438,38 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
   NdtBuildStats stats;
   stats.input_points = cloud.size();
   const bool use_colour = params.colour && cloud.has_colour();
-  const auto inv_cell = static_cast<float>(1.0 / params.cell_size);
-  constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
 
-  // Grid cells (Sec. IV): the cell of each point, and the points per cell.
-  std::vector<std::uint32_t> cell_of_point(cloud.size(), kNone);
+  // Pass 1, per chunk: the cell of every point, and per cell the sums of Eq. 2 and 3.
+  const std::size_t chunk_count = (cloud.size() + kChunk - 1) / kChunk;
+  std::vector<Chunk> chunks(chunk_count);
+  // Uninitialised: bin() writes every entry (zeroing first would only add page faults).
+  auto local = std::make_unique_for_overwrite<std::uint16_t[]>(cloud.size());
+  run(chunk_count, [&](std::size_t k) {
+    bin(cloud, k * kChunk, std::min(cloud.size(), (k + 1) * kChunk), params.cell_size, use_colour,
+        chunks[k], local.get());
+  });
+
+  // Merged in chunk order: the cells and their sums over the whole cloud.
+  FlatCellMap<std::uint32_t> ids(1024);
   std::vector<CellIndex> cells;
-  std::vector<std::uint32_t> counts;
-  FlatCellMap<std::uint32_t> cell_ids(cloud.size() / 64 + 16);
-  std::uint64_t last_key = ndt_detail::kEmptyKey;
-  std::uint32_t last_id = 0;
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const Eigen::Vector3f& p = cloud.positions[i];
-    if (!p.allFinite()) {
-      ++stats.skipped_non_finite;
-      continue;
-    }
-    const std::optional<CellIndex> c = ndt_detail::cell_of(p, inv_cell);
-    if (!c) {
-      ++stats.skipped_out_of_range;
-      continue;
-    }
-    const std::uint64_t key = ndt_detail::pack(*c);
-    if (key != last_key) {  // consecutive points mostly share a cell
+  std::vector<Eigen::Vector3d> corners;
+  std::vector<Sums> sums;
+  for (Chunk& chunk : chunks) {
+    stats.skipped_non_finite += chunk.non_finite;
+    stats.skipped_out_of_range += chunk.out_of_range;
+    chunk.global.resize(chunk.keys.size());
+    for (std::size_t l = 0; l < chunk.keys.size(); ++l) {
       bool inserted = false;
-      last_id = cell_ids.find_or_insert(key, static_cast<std::uint32_t>(cells.size()), inserted);
+      const std::uint32_t id =
+          ids.find_or_insert(chunk.keys[l], static_cast<std::uint32_t>(cells.size()), inserted);
       if (inserted) {
-        cells.push_back(*c);
-        counts.push_back(0);
+        cells.push_back(chunk.cells[l]);
+        corners.push_back(chunk.corners[l]);
+        sums.emplace_back();
       }
-      last_key = key;
+      sums[id].add(chunk.sums[l]);
+      chunk.global[l] = id;
     }
-    ++counts[last_id];
-    cell_of_point[i] = last_id;
   }
   stats.occupied_cells = cells.size();
 
@@ -293,37 +479,94 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
   std::sort(by_key.begin(), by_key.end(), [&](std::uint32_t a, std::uint32_t b) {
     return ndt_detail::pack(cells[a]) < ndt_detail::pack(cells[b]);
   });
-  std::vector<std::uint32_t> start(cells.size() + 1, 0);  // by cell id
-  {
-    std::uint32_t offset = 0;
-    for (std::uint32_t id : by_key) {
-      start[id] = offset;
-      offset += counts[id];
-    }
-  }
-  std::vector<std::uint32_t> order(cloud.size() - stats.skipped_non_finite -
-                                   stats.skipped_out_of_range);
-  {
-    std::vector<std::uint32_t> cursor(start.begin(), start.end() - 1);
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-      if (cell_of_point[i] != kNone)
-        order[cursor[cell_of_point[i]]++] = static_cast<std::uint32_t>(i);
-    }
-  }
-  cell_of_point = {};
 
-  // Gaussians per cell with at least min_points (Sec. IV, Eq. 2, 3), split adaptively.
-  std::vector<NdtGaussian> gaussians;
-  gaussians.reserve(cells.size());
-  Fitter fitter(cloud, params, use_colour, gaussians, stats);
-  for (std::uint32_t id : by_key) {
-    if (counts[id] < params.min_points) {
-      ++stats.sparse_cells;
-      continue;
+  // Cells with at least min_points get Gaussians (Sec. IV). Most need no split: their
+  // Gaussian comes from the sums. The points of those that split are gathered, each
+  // cell's together and in cloud order, for the recursion.
+  std::vector<Moments> moments(cells.size());
+  std::vector<std::size_t> gathered_at(cells.size(), kNotGathered);
+  std::vector<std::uint32_t> model_cells;
+  std::size_t gathered = 0;
+  {
+    std::vector<NdtGaussian> unused;
+    NdtBuildStats unused_stats;
+    const CellFitter probe(cloud, params, use_colour, unused, unused_stats);
+    for (std::uint32_t id : by_key) {
+      if (sums[id].n < params.min_points) {
+        ++stats.sparse_cells;
+        continue;
+      }
+      model_cells.push_back(id);
+      moments[id] = moments_of(sums[id], corners[id]);
+      if (probe.splits(moments[id])) {
+        gathered_at[id] = gathered;
+        gathered += static_cast<std::size_t>(sums[id].n);
+      }
     }
-    ++stats.model_cells;
-    std::uint32_t* begin = order.data() + start[id];
-    fitter.fit(begin, begin + counts[id], cells[id], 0);
+  }
+  stats.model_cells = model_cells.size();
+  // Indices, not copies of the points: fresh memory costs page faults, and these cells'
+  // points lie together in scan order anyway.
+  auto order = std::make_unique_for_overwrite<std::uint32_t[]>(gathered);
+  if (gathered > 0) {
+    std::vector<std::size_t> next(gathered_at);
+    for (Chunk& chunk : chunks) {
+      chunk.cursor.resize(chunk.keys.size());
+      for (std::size_t l = 0; l < chunk.keys.size(); ++l) {
+        const std::uint32_t id = chunk.global[l];
+        chunk.cursor[l] = next[id];
+        if (next[id] != kNotGathered) next[id] += static_cast<std::size_t>(chunk.sums[l].n);
+      }
+    }
+    run(chunk_count, [&](std::size_t k) {
+      gather(k * kChunk, std::min(cloud.size(), (k + 1) * kChunk), local.get(), chunks[k],
+             order.get());
+    });
+  }
+  chunks = {};
+  local.reset();
+
+  // Gaussians (Eq. 2, 3), split adaptively (Sec. IV-A, C), in tasks of consecutive cells
+  // holding about kChunk points each; concatenated in key order.
+  std::vector<std::size_t> task_start{0};
+  {
+    std::size_t points_in_task = 0;
+    for (std::size_t k = 0; k < model_cells.size(); ++k) {
+      points_in_task += moments[model_cells[k]].count;
+      if (points_in_task >= kChunk && k + 1 < model_cells.size()) {
+        task_start.push_back(k + 1);
+        points_in_task = 0;
+      }
+    }
+    task_start.push_back(model_cells.size());
+  }
+  const std::size_t task_count = task_start.size() - 1;
+  std::vector<std::vector<NdtGaussian>> task_gaussians(task_count);
+  std::vector<NdtBuildStats> task_stats(task_count);
+  run(task_count, [&](std::size_t t) {
+    CellFitter fitter(cloud, params, use_colour, task_gaussians[t], task_stats[t]);
+    for (std::size_t k = task_start[t]; k < task_start[t + 1]; ++k) {
+      const std::uint32_t id = model_cells[k];
+      if (gathered_at[id] == kNotGathered) {
+        fitter.emit(moments[id], cells[id]);
+      } else {
+        std::uint32_t* begin = order.get() + gathered_at[id];
+        fitter.fit(begin, begin + moments[id].count, cells[id], corners[id], sums[id], 0);
+      }
+    }
+  });
+  std::vector<NdtGaussian> gaussians;
+  std::size_t total = 0;
+  for (const std::vector<NdtGaussian>& g : task_gaussians) total += g.size();
+  gaussians.reserve(total);
+  for (std::size_t t = 0; t < task_count; ++t) {
+    gaussians.insert(gaussians.end(), task_gaussians[t].begin(), task_gaussians[t].end());
+    const NdtBuildStats& s = task_stats[t];
+    stats.used_points += s.used_points;
+    stats.gaussians_with_colour += s.gaussians_with_colour;
+    stats.spatial_splits += s.spatial_splits;
+    stats.colour_splits += s.colour_splits;
+    stats.depth_limited += s.depth_limited;
   }
   stats.gaussians = gaussians.size();
   return {ColourNdt(params, std::move(gaussians)), stats};

@@ -89,7 +89,14 @@ TEST(NdtQuery, CellBorderPointNeedsNeighbourCandidates) {
     // Own cell only: the wall's Gaussian is 0.445 m = 44 floor-sigmas away.
     EXPECT_GT(r.model.score(probe, &kGrey, {NeighbourCandidates::kOwnCell, d}).spatial, 0.999F);
   }
-  // With neighbours the floor explains it: inside its support, d^2 ~ 0.
+  // With neighbours the floor explains it: inside its support, d^2 ~ 0. The probe is in
+  // the lower half of its cell along x, so the near-corner candidates include the floor's
+  // cell too.
+  EXPECT_LT(
+      r.model
+          .score(probe, &kGrey, {NeighbourCandidates::kNearCorner, ScoreDistance::kOutsideSupport})
+          .spatial,
+      0.01F);
   EXPECT_LT(
       r.model.score(probe, &kGrey, {NeighbourCandidates::kAll, ScoreDistance::kOutsideSupport})
           .spatial,

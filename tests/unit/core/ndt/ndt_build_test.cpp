@@ -1,10 +1,13 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <thread>
+#include <vector>
 
 #include "core/ndt/colour_ndt.hpp"
 #include "tests/unit/core/ndt/ndt_test_scenes.hpp"
@@ -160,6 +163,46 @@ TEST(NdtBuild, VarianceColourCriterionFragmentsOrdinaryCameraNoise) {
   params.colour_split_criterion = SplitCriterion::kVariance;
   const NdtBuildStats st = build_colour_ndt(cloud, params).stats;
   EXPECT_GE(st.colour_splits, 7U);  // at least three levels of the binary tree
+}
+
+TEST(NdtBuild, TaskRunnerDoesNotChangeTheModel) {
+  // A room corner with a two-coloured floor, 200k points: several binning chunks, cells
+  // that split in space and colour. The model must be the same bytes however the
+  // build's tasks run: in order, in reverse, or on 4 threads.
+  std::mt19937 rng(8);
+  PointCloud cloud;
+  const auto tiles = [](double u, double v) {
+    return (static_cast<int>(u * 7) + static_cast<int>(v * 7)) % 2 != 0 ? Rgb{200, 60, 60}
+                                                                        : Rgb{60, 60, 200};
+  };
+  add_patch(cloud, rng, 100000, {0, 0, 0}, {3, 0, 0}, {0, 3, 0}, 0.003, tiles, 2.0);
+  add_patch(cloud, rng, 50000, {0, 0, 0}, {3, 0, 0}, {0, 0, 2}, 0.003, solid(kGrey), 2.0);
+  add_patch(cloud, rng, 50000, {0, 0, 0}, {0, 3, 0}, {0, 0, 2}, 0.003, solid(kGrey), 2.0);
+  const NdtBuildResult sequential = build_colour_ndt(cloud);
+  ASSERT_GT(sequential.stats.spatial_splits, 0U);
+  ASSERT_GT(sequential.stats.colour_splits, 0U);
+  const std::vector<std::uint8_t> bytes = sequential.model.serialise();
+
+  const NdtTaskRunner reverse = [](std::size_t n, const std::function<void(std::size_t)>& task) {
+    for (std::size_t i = n; i-- > 0;) task(i);
+  };
+  const NdtTaskRunner threads = [](std::size_t n, const std::function<void(std::size_t)>& task) {
+    std::atomic<std::size_t> next{0};
+    const auto work = [&] {
+      for (std::size_t i = next++; i < n; i = next++) task(i);
+    };
+    std::vector<std::thread> pool;
+    for (int t = 0; t < 4; ++t) pool.emplace_back(work);
+    for (std::thread& th : pool) th.join();
+  };
+  for (const NdtTaskRunner* run : {&reverse, &threads}) {
+    const NdtBuildResult r = build_colour_ndt(cloud, NdtParams{}, *run);
+    EXPECT_EQ(r.model.serialise(), bytes);
+    EXPECT_EQ(r.stats.gaussians, sequential.stats.gaussians);
+    EXPECT_EQ(r.stats.spatial_splits, sequential.stats.spatial_splits);
+    EXPECT_EQ(r.stats.colour_splits, sequential.stats.colour_splits);
+    EXPECT_EQ(r.stats.used_points, sequential.stats.used_points);
+  }
 }
 
 TEST(NdtBuild, EmptyCloudGivesEmptyModel) {
