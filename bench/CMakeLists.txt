@@ -23,3 +23,7 @@ if(PCL_FOUND)
 else()
   message(STATUS "bench_ndt: PCL not found, peer cases disabled")
 endif()
+
+# Evaluation driver (plain main): colourise's occlusion test against simulated ground truth.
+add_executable(colourise_visibility colourise_visibility.cpp)
+target_link_libraries(colourise_visibility PRIVATE patrol_sim_devices patrol_warnings)
