@@ -8,6 +8,9 @@ packages=(
   libeigen3-dev libopencv-dev libboost-dev libboost-program-options-dev
   libsqlite3-dev libsqlitecpp-dev libspdlog-dev libserial-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  # tests/fuzz: libFuzzer targets built with clang (ASan + UBSan); the fuzzer runtime is
+  # only a recommendation of clang, which --no-install-recommends skips.
+  clang libclang-rt-14-dev
 )
 # Extra groups: scripts ask for them by name (e.g. `install-deps.sh browser`).
 for group in "$@"; do

@@ -1,6 +1,8 @@
 #pragma once
 
 #include <algorithm>
+#include <cstdio>
+#include <string>
 
 namespace patrol::drivers {
 
@@ -26,6 +28,12 @@ class Backoff {
     failures_ = 0;
   }
   double next_attempt_s() const { return next_s_; }
+  /// "; next reopening in 1.6 s", for the error a caller gets while waiting.
+  std::string wait_text(double now_s) const {
+    char text[64];
+    std::snprintf(text, sizeof text, "; next reopening in %.1f s", next_s_ - now_s);
+    return text;
+  }
   int failures() const { return failures_; }
 
  private:

@@ -222,10 +222,8 @@ void Lms200Driver::require_connected(const char* what) {
   }
   const double now = clock_.now_s();
   if (!backoff_.ready(now)) {
-    char text[64];
-    std::snprintf(text, sizeof text, "; next reopening in %.1f s", backoff_.next_attempt_s() - now);
     raise(DeviceErrorKind::kDisconnected,
-          std::string(what) + ": device absent (" + error + ")" + text);
+          std::string(what) + ": device absent (" + error + ")" + backoff_.wait_text(now));
   }
   try {
     connect();
@@ -311,8 +309,10 @@ void Lms200Driver::find_rate() {
       return;
     }
   }
-  raise(DeviceErrorKind::kTimeout, "no answer to a type request at 9600, 19200, 38400 or "
-                                   "500000 Bd on " + config_.device);
+  raise(DeviceErrorKind::kTimeout,
+        "no answer to a type request at 9600, 19200, 38400 or "
+        "500000 Bd on " +
+            config_.device);
 }
 
 void Lms200Driver::configure() {
@@ -355,20 +355,19 @@ void Lms200Driver::configure() {
   }
 
   {
-    const Reply r =
-        parse_reply(transact(encode_set_variant(config_.variant), reply_code::kVariant,
-                             config_.command_timeout_s, "variant", config_.attempts));
+    const Reply r = parse_reply(transact(encode_set_variant(config_.variant), reply_code::kVariant,
+                                         config_.command_timeout_s, "variant", config_.attempts));
     const auto* v = std::get_if<VariantReply>(&r);
     if (v == nullptr || !v->accepted || !(v->variant == config_.variant)) {
-      raise(DeviceErrorKind::kFault, "refused variant " + std::to_string(config_.variant.angle_deg) +
-                                         " deg / " + std::to_string(config_.variant.step_deg()) +
-                                         " deg");
+      raise(DeviceErrorKind::kFault, "refused variant " +
+                                         std::to_string(config_.variant.angle_deg) + " deg / " +
+                                         std::to_string(config_.variant.step_deg()) + " deg");
     }
   }
 
-  const Reply cr = parse_reply(transact(encode_read_config(), reply_code::kConfig,
-                                        config_.command_timeout_s, "read configuration",
-                                        config_.attempts));
+  const Reply cr =
+      parse_reply(transact(encode_read_config(), reply_code::kConfig, config_.command_timeout_s,
+                           "read configuration", config_.attempts));
   const auto* config = std::get_if<ConfigReply>(&cr);
   if (config == nullptr) raise(DeviceErrorKind::kProtocol, "malformed configuration reply (0xF4)");
   ConfigBlock block = config->config;
@@ -425,9 +424,8 @@ Telegram Lms200Driver::transact(const std::vector<std::uint8_t>& request, std::u
       ++metrics_.disconnects;
       throw;
     }
-    const auto deadline =
-        SteadyTime::now() + std::chrono::duration_cast<SteadyTime::duration>(
-                                std::chrono::duration<double>(timeout_s));
+    const auto deadline = SteadyTime::now() + std::chrono::duration_cast<SteadyTime::duration>(
+                                                  std::chrono::duration<double>(timeout_s));
     std::unique_lock lock(mutex_);
     bool nak = false;
     const auto damaged = [this] {
@@ -529,8 +527,7 @@ LaserLine Lms200Driver::single_scan() {
         scan->units == config_.units && scan->status.error_class() < 3) {
       const double tx_s = static_cast<double>(t.payload.size() + kFrameOverhead) * byte_s_;
       return lms200_laser_line(scan->values, scan->units, config_.variant,
-                               arrival - tx_s - config_.output_latency_s,
-                               &metrics_.ranges_clipped);
+                               arrival - tx_s - config_.output_latency_s, &metrics_.ranges_clipped);
     }
     ++metrics_.scans_rejected;
   }
@@ -549,9 +546,9 @@ void Lms200Driver::reset() {
   // The power-on telegram comes at 9600 Bd, whatever the session rate was.
   set_line_rate(baud_bits_per_second(BaudRate::k9600));
   detected_baud_ = baud_bits_per_second(BaudRate::k9600);
-  const auto deadline = SteadyTime::now() + std::chrono::duration_cast<SteadyTime::duration>(
-                                                std::chrono::duration<double>(
-                                                    config_.reset_timeout_s));
+  const auto deadline =
+      SteadyTime::now() + std::chrono::duration_cast<SteadyTime::duration>(
+                              std::chrono::duration<double>(config_.reset_timeout_s));
   {
     std::unique_lock lock(mutex_);
     bool powered_on = false;
@@ -621,7 +618,8 @@ LaserLine Lms200Driver::read_line(double timeout_s) {
     }
   }
   require_connected("read line");
-  if (!want_streaming_) raise(DeviceErrorKind::kTimeout, "read line: not streaming (start() first)");
+  if (!want_streaming_)
+    raise(DeviceErrorKind::kTimeout, "read line: not streaming (start() first)");
   bool stalled = false;
   {
     const std::lock_guard lock(mutex_);

@@ -42,7 +42,7 @@ struct Lms200Config {
   /// instead of complete scans (mode 0x24). Only with the 0.25 deg variant.
   bool partial_scans = false;
   std::string password = std::string(sick::kDefaultPassword);  ///< for setup mode
-  double command_timeout_s = 1.0;      ///< reply to an ordinary command, s
+  double command_timeout_s = 1.0;                              ///< reply to an ordinary command, s
   double mode_switch_timeout_s = 3.0;  ///< reply to 0x20 (mode, baud rate), s
   double config_timeout_s = 15.0;      ///< reply to 0x77 (configuration write, EEPROM), s
   double reset_timeout_s = 15.0;       ///< from the 0x91 reply to the 0x90 power-on telegram, s
@@ -50,8 +50,8 @@ struct Lms200Config {
   /// reply takes 30 ms at 9600 Bd, so a silent rate costs little.
   double probe_timeout_s = 0.3;
   int attempts = 3;  ///< tries per command before it fails (NAK, timeout, corrupted reply)
-  double reconnect_initial_s = 0.2;  ///< first wait before reopening a vanished device, s
-  double reconnect_max_s = 5.0;      ///< longest wait between reopening attempts, s
+  double reconnect_initial_s = 0.2;    ///< first wait before reopening a vanished device, s
+  double reconnect_max_s = 5.0;        ///< longest wait between reopening attempts, s
   std::size_t max_queued_lines = 256;  ///< lines kept for read_line; beyond, the oldest go
   /// Time from the end of the measurement to the first byte of its telegram, s. Not
   /// published; 0 until measured on a device (docs/protocols.md).
@@ -63,26 +63,26 @@ struct Lms200Config {
 
 /// Everything the driver counted since it was made (across reconnections).
 struct Lms200Metrics {
-  sick::DecoderCounters decoder;      ///< garbage bytes, bad CRCs, bad lengths, resyncs
-  std::uint64_t commands = 0;         ///< command telegrams sent (each attempt)
-  std::uint64_t naks = 0;             ///< commands the device refused (NAK)
-  std::uint64_t command_timeouts = 0; ///< attempts without a reply in time
-  std::uint64_t probe_misses = 0;     ///< rate probes without an answer (start-up)
-  std::uint64_t damaged_replies = 0;  ///< attempts ended by a reply that failed its CRC
-  std::uint64_t retries = 0;          ///< attempts after the first
-  std::uint64_t incorrect_commands = 0;  ///< 0x92 replies
+  sick::DecoderCounters decoder;           ///< garbage bytes, bad CRCs, bad lengths, resyncs
+  std::uint64_t commands = 0;              ///< command telegrams sent (each attempt)
+  std::uint64_t naks = 0;                  ///< commands the device refused (NAK)
+  std::uint64_t command_timeouts = 0;      ///< attempts without a reply in time
+  std::uint64_t probe_misses = 0;          ///< rate probes without an answer (start-up)
+  std::uint64_t damaged_replies = 0;       ///< attempts ended by a reply that failed its CRC
+  std::uint64_t retries = 0;               ///< attempts after the first
+  std::uint64_t incorrect_commands = 0;    ///< 0x92 replies
   std::uint64_t unexpected_telegrams = 0;  ///< well-formed telegrams nobody waited for
-  std::uint64_t scans = 0;            ///< 0xB0 telegrams received while streaming
-  std::uint64_t scans_rejected = 0;   ///< wrong count, units, partial index or bad status
-  std::uint64_t lines = 0;            ///< complete lines queued for read_line
-  std::uint64_t lines_dropped = 0;    ///< lines lost to a full queue (caller too slow)
-  std::uint64_t partials_dropped = 0; ///< partial scans of incomplete interlace cycles
-  std::uint64_t ranges_clipped = 0;   ///< ranges above 65.535 m (cm units), made "no return"
-  std::uint64_t line_timeouts = 0;    ///< read_line calls that timed out
-  std::uint64_t disconnects = 0;      ///< times the device went away
-  std::uint64_t reconnects = 0;       ///< successful reopenings after a disconnect
+  std::uint64_t scans = 0;                 ///< 0xB0 telegrams received while streaming
+  std::uint64_t scans_rejected = 0;        ///< wrong count, units, partial index or bad status
+  std::uint64_t lines = 0;                 ///< complete lines queued for read_line
+  std::uint64_t lines_dropped = 0;         ///< lines lost to a full queue (caller too slow)
+  std::uint64_t partials_dropped = 0;      ///< partial scans of incomplete interlace cycles
+  std::uint64_t ranges_clipped = 0;        ///< ranges above 65.535 m (cm units), made "no return"
+  std::uint64_t line_timeouts = 0;         ///< read_line calls that timed out
+  std::uint64_t disconnects = 0;           ///< times the device went away
+  std::uint64_t reconnects = 0;            ///< successful reopenings after a disconnect
   std::uint64_t reconnect_failures = 0;
-  std::uint64_t revivals = 0;         ///< re-configurations after the stream stalled
+  std::uint64_t revivals = 0;  ///< re-configurations after the stream stalled
 };
 
 /// What the device said about itself at the last start-up.
@@ -90,7 +90,7 @@ struct Lms200Identity {
   std::string type;  ///< 0xBA text, e.g. "LMS200;30106;V02.10 "
   std::string software_version;
   sick::DeviceStatus status;
-  sick::ConfigBlock config;  ///< as in force after start-up
+  sick::ConfigBlock config;    ///< as in force after start-up
   unsigned detected_baud = 0;  ///< the rate the device answered at before the switch
 };
 

@@ -99,10 +99,10 @@ CameraConfig parse_camera_source(std::string_view text, CameraConfig base) {
     bool keep_prefix;  ///< the prefix is part of the source (a URL scheme)
   };
   static constexpr Scheme kSchemes[] = {
-      {"v4l2:", CameraBackend::kV4l2, false},          {"gstreamer:", CameraBackend::kGStreamer, false},
-      {"ffmpeg:", CameraBackend::kFfmpeg, false},      {"images:", CameraBackend::kImages, false},
-      {"rtsp://", CameraBackend::kFfmpeg, true},       {"rtsps://", CameraBackend::kFfmpeg, true},
-      {"http://", CameraBackend::kFfmpeg, true},       {"https://", CameraBackend::kFfmpeg, true},
+      {"v4l2:", CameraBackend::kV4l2, false},     {"gstreamer:", CameraBackend::kGStreamer, false},
+      {"ffmpeg:", CameraBackend::kFfmpeg, false}, {"images:", CameraBackend::kImages, false},
+      {"rtsp://", CameraBackend::kFfmpeg, true},  {"rtsps://", CameraBackend::kFfmpeg, true},
+      {"http://", CameraBackend::kFfmpeg, true},  {"https://", CameraBackend::kFfmpeg, true},
   };
   for (const Scheme& s : kSchemes) {
     if (!starts_with(text, s.prefix)) continue;
@@ -224,11 +224,9 @@ bool OpencvCamera::ensure_open(Result& failure) {
   if (open_) return true;
   const double now = clock_.now_s();
   if (!backoff_.ready(now)) {
-    char text[64];
-    std::snprintf(text, sizeof text, "; next reopening in %.1f s", backoff_.next_attempt_s() - now);
     failure = {std::nullopt, DeviceErrorKind::kDisconnected,
                std::string(backend_name(config_.backend)) + " " + config_.source +
-                   ": not available" + text};
+                   ": not available" + backoff_.wait_text(now)};
     return false;
   }
   if (!source_->open()) {
@@ -299,8 +297,8 @@ OpencvCamera::Result OpencvCamera::capture(Job job) {
     metrics_.settle_discarded += static_cast<std::uint64_t>(config_.settle_frames);
   }
   if (frame.depth() != CV_8U) {
-    return {std::nullopt, DeviceErrorKind::kFault, "frames are not 8-bit (depth " +
-                                                       std::to_string(frame.depth()) + ")"};
+    return {std::nullopt, DeviceErrorKind::kFault,
+            "frames are not 8-bit (depth " + std::to_string(frame.depth()) + ")"};
   }
   if (frame.channels() == 1) {
     cv::cvtColor(frame, frame, cv::COLOR_GRAY2BGR);

@@ -78,12 +78,12 @@ class FrameSource {
 std::unique_ptr<FrameSource> make_video_capture_source(const CameraConfig& config);
 
 struct CameraMetrics {
-  std::uint64_t frames = 0;          ///< frames returned
-  std::uint64_t stale_flushed = 0;   ///< buffered frames dropped (older than the grab)
+  std::uint64_t frames = 0;         ///< frames returned
+  std::uint64_t stale_flushed = 0;  ///< buffered frames dropped (older than the grab)
   std::uint64_t settle_discarded = 0;
   std::uint64_t timeouts = 0;
   std::uint64_t size_mismatches = 0;
-  std::uint64_t disconnects = 0;     ///< times the source stopped delivering
+  std::uint64_t disconnects = 0;  ///< times the source stopped delivering
   std::uint64_t reconnects = 0;
   std::uint64_t reconnect_failures = 0;
 };

@@ -103,17 +103,16 @@ void PtuDriver::connect() {
     }
     for (const Axis axis : {Axis::kPan, Axis::kTilt}) {
       ptu::AxisCalibration& cal = axis == Axis::kPan ? pan_ : tilt_;
-      const auto replies = command(
-          {ptu::format_resolution_query(axis), ptu::format_min_query(axis),
-           ptu::format_max_query(axis), ptu::format_speed_query(axis)},
-          "calibration", [](const PtuReply&) { return true; });
+      const auto replies = command({ptu::format_resolution_query(axis), ptu::format_min_query(axis),
+                                    ptu::format_max_query(axis), ptu::format_speed_query(axis)},
+                                   "calibration", [](const PtuReply&) { return true; });
       const auto res = exact<double>(replies[0]);
       const auto lo = exact<std::int32_t>(replies[1]);
       const auto hi = exact<std::int32_t>(replies[2]);
       const auto speed = exact<std::int32_t>(replies[3]);
       if (!res || !(*res > 0.0) || !lo || !hi || *lo >= *hi || !speed || *speed <= 0) {
-        raise(DeviceErrorKind::kProtocol, std::string("implausible ") + axis_name(axis) +
-                                              " resolution, limits or speed");
+        raise(DeviceErrorKind::kProtocol,
+              std::string("implausible ") + axis_name(axis) + " resolution, limits or speed");
       }
       cal = {*res, *lo, *hi};
       (axis == Axis::kPan ? pan_speed_ : tilt_speed_) = *speed;
@@ -143,10 +142,8 @@ void PtuDriver::require_connected(const char* what) {
   }
   const double now = clock_.now_s();
   if (!backoff_.ready(now)) {
-    char text[64];
-    std::snprintf(text, sizeof text, "; next reopening in %.1f s", backoff_.next_attempt_s() - now);
     raise(DeviceErrorKind::kDisconnected,
-          std::string(what) + ": unit absent (" + last_error_ + ")" + text);
+          std::string(what) + ": unit absent (" + last_error_ + ")" + backoff_.wait_text(now));
   }
   try {
     connect();
@@ -280,8 +277,7 @@ std::vector<PtuReply> PtuDriver::exchange(const std::vector<std::string>& comman
   return replies;
 }
 
-std::vector<PtuReply> PtuDriver::command(const std::vector<std::string>& commands,
-                                         const char* what,
+std::vector<PtuReply> PtuDriver::command(const std::vector<std::string>& commands, const char* what,
                                          const std::function<bool(const PtuReply&)>& accept,
                                          double timeout_s) {
   const double timeout = timeout_s > 0.0 ? timeout_s : config_.command_timeout_s;
@@ -333,8 +329,8 @@ std::vector<PtuReply> PtuDriver::command(const std::vector<std::string>& command
       return out;
     }
   }
-  raise(failure, std::string(what) + ": " + detail + " (" + std::to_string(config_.attempts) +
-                     " attempts)");
+  raise(failure,
+        std::string(what) + ": " + detail + " (" + std::to_string(config_.attempts) + " attempts)");
 }
 
 // ---- Units -------------------------------------------------------------------------------
@@ -526,8 +522,8 @@ PtuDriver::StepReading PtuDriver::read_steps() {
     const StepReading r{stamp, *p, *t};
     const double window = t1 - t0;  // the unit took its reading somewhere in here
     const double dt = last_read_ ? std::abs(r.stamp_s - last_read_->stamp_s) + window : 0.0;
-    const bool plausible = axis_plausible(Axis::kPan, r.pan, dt) &&
-                           axis_plausible(Axis::kTilt, r.tilt, dt);
+    const bool plausible =
+        axis_plausible(Axis::kPan, r.pan, dt) && axis_plausible(Axis::kTilt, r.tilt, dt);
     // A reading the motion cannot explain is believed once a second one agrees with it
     // (the unit was moved by someone else, rebooted, or stopped short).
     const bool confirmed = candidate && readings_agree(*candidate, r, window) &&

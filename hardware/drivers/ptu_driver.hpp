@@ -24,8 +24,8 @@
 namespace patrol::drivers {
 
 struct PtuConfig {
-  std::string device;   ///< serial device path
-  unsigned baud = 9600; ///< the unit's factory rate [public]
+  std::string device;    ///< serial device path
+  unsigned baud = 9600;  ///< the unit's factory rate [public]
   /// Direction of each axis: +1 when the unit's positive positions turn left (pan) and
   /// look down (tilt), as PanTiltSample counts, else -1. Not published per model:
   /// check on the unit (docs/protocols.md).
@@ -55,12 +55,12 @@ struct PtuMetrics {
   ptu::PtuParserCounters parser;  ///< lines, errors, limit hits, echo, overlong lines
   std::uint64_t commands = 0;     ///< command attempts sent
   std::uint64_t retries = 0;
-  std::uint64_t refusals = 0;   ///< "!" errors in reply to a command the driver checked
-  std::uint64_t timeouts = 0;   ///< attempts without a reply in time
-  std::uint64_t garbled = 0;    ///< replies of the wrong form (unparsed, wrong value type)
+  std::uint64_t refusals = 0;  ///< "!" errors in reply to a command the driver checked
+  std::uint64_t timeouts = 0;  ///< attempts without a reply in time
+  std::uint64_t garbled = 0;   ///< replies of the wrong form (unparsed, wrong value type)
   std::uint64_t implausible_positions = 0;  ///< position reads re-read (outside limits or too far)
-  std::uint64_t resyncs = 0;    ///< resynchronisations after a lost or late reply
-  std::uint64_t limit_hits = 0; ///< unsolicited "!P" / "!T"
+  std::uint64_t resyncs = 0;                ///< resynchronisations after a lost or late reply
+  std::uint64_t limit_hits = 0;             ///< unsolicited "!P" / "!T"
   std::uint64_t disconnects = 0;
   std::uint64_t reconnects = 0;
   std::uint64_t reconnect_failures = 0;
@@ -155,8 +155,8 @@ class PtuDriver final : public PanTilt {
   std::int32_t pan_target_ = 0;  ///< steps, of the last move
   std::int32_t tilt_target_ = 0;
   std::optional<StepReading> last_read_;  ///< last accepted reading
-  bool at_rest_ = false;  ///< no move since the unit was seen at its targets
-  std::optional<ptu::Axis> limit_hit_;  ///< a limit switch stopped this axis since the last move
+  bool at_rest_ = false;                  ///< no move since the unit was seen at its targets
+  std::optional<ptu::Axis> limit_hit_;    ///< a limit switch stopped this axis since the last move
 };
 
 }  // namespace patrol::drivers

@@ -131,7 +131,7 @@ SerialLink::ReadStatus SerialLink::read(std::vector<std::uint8_t>& out, double t
   }
   // Readable with nothing to read, or hung up: the other side closed.
   return (pfd.revents & POLLHUP) != 0 || (pfd.revents & POLLIN) != 0 ? ReadStatus::kHangUp
-                                                                      : ReadStatus::kTimeout;
+                                                                     : ReadStatus::kTimeout;
 }
 
 void SerialLink::discard_input() {

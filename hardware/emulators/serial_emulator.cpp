@@ -43,7 +43,7 @@ unsigned termios_speed(unsigned bits_per_second) {
   }
 }
 
-SerialEmulator::SerialEmulator(std::string name, std::string link_path, std::uint64_t seed)
+SerialEmulator::SerialEmulator(const std::string& name, std::string link_path, std::uint64_t seed)
     : link_path_(std::move(link_path)), rng_(seed) {
   if (link_path_.empty()) {
     std::string templ = "/tmp/patrol-emu-XXXXXX";

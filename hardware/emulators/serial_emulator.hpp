@@ -68,7 +68,7 @@ class SerialEmulator {
 
  protected:
   /// `link_path` empty: a fresh temporary directory holds a link named `name`.
-  SerialEmulator(std::string name, std::string link_path, std::uint64_t seed);
+  SerialEmulator(const std::string& name, std::string link_path, std::uint64_t seed);
 
   /// Derived constructors call start() last and derived destructors stop() first, so
   /// the thread never sees a half-built or half-destroyed device model.
@@ -104,7 +104,7 @@ class SerialEmulator {
   std::string link_path_;
   std::string temp_dir_;  ///< removed on destruction when we created it
   int master_fd_ = -1;
-  int slave_fd_ = -1;              ///< kept open so the master never sees EIO between host opens
+  int slave_fd_ = -1;  ///< kept open so the master never sees EIO between host opens
   /// Host bytes with the time each has fully arrived at the line rate: the model sees a
   /// byte only then, as a device on a real line would.
   std::deque<std::pair<Clock::time_point, std::uint8_t>> in_;

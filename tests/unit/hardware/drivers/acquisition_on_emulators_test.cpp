@@ -83,7 +83,8 @@ TEST(AcquisitionOnEmulators, LineTiltsFromTheTimestampsMatchWhatTheLaserSaw) {
   drivers::PtuConfig pc;
   pc.device = ptu.device_path();
   drivers::PtuDriver pantilt(pc, clock);
-  drivers::CameraConfig cc = drivers::parse_camera_source("images:" + (dir / "img_%04d.png").string());
+  drivers::CameraConfig cc =
+      drivers::parse_camera_source("images:" + (dir / "img_%04d.png").string());
   cc.width = 64;
   cc.height = 48;
   cc.settle_frames = 0;
@@ -97,6 +98,10 @@ TEST(AcquisitionOnEmulators, LineTiltsFromTheTimestampsMatchWhatTheLaserSaw) {
   params.tilt_from_deg = 10.0;  // the centre beam meets the floor 5.8 m away ...
   params.tilt_to_deg = 25.0;    // ... and 2.4 m away
   params.sweep_tilt_speed_deg_s = 20.0;
+  // A position read takes ~20 ms at 9600 Bd; after every line (75 lines/s here) the
+  // reads would fall behind the lines, and the lines still queued when the tilt arrives
+  // are dropped with the stop. Every 50 ms keeps up and still brackets every line.
+  params.pantilt_poll_period_s = 0.05;
   params.image_pans_deg = {0.0};
   params.settle_s = 0.0;
   const RawScan raw = acquire_stop({laser, pantilt, camera, odometry, clock}, params);
@@ -105,7 +110,7 @@ TEST(AcquisitionOnEmulators, LineTiltsFromTheTimestampsMatchWhatTheLaserSaw) {
   ASSERT_EQ(raw.sweeps.size(), 1U);
   ASSERT_EQ(raw.images.size(), 1U);
   const RawSweep& sweep = raw.sweeps[0];
-  // 15 deg at 20 deg/s = 0.75 s of 75 lines/s, less what the position reads cost.
+  // 15 deg at 20 deg/s = 0.75 s of 75 lines/s = 56; 20 allows for a loaded machine.
   ASSERT_GE(sweep.lines.size(), 20U);
   std::vector<double> errors;
   for (const LaserLine& line : sweep.lines) {
@@ -114,8 +119,7 @@ TEST(AcquisitionOnEmulators, LineTiltsFromTheTimestampsMatchWhatTheLaserSaw) {
     const auto pt = interpolate_pantilt(sweep.pantilt, line.stamp_s);
     if (!pt) continue;
     // The laser is 1 m above the floor: the centre beam at tilt t travels 1 / sin t.
-    const double seen_deg =
-        std::asin(1000.0 / line.range_mm[centre]) * 180.0 / std::numbers::pi;
+    const double seen_deg = std::asin(1000.0 / line.range_mm[centre]) * 180.0 / std::numbers::pi;
     errors.push_back(std::abs(seen_deg - pt->tilt_deg));
   }
   ASSERT_GE(errors.size(), 15U);

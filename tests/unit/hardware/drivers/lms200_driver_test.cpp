@@ -44,8 +44,8 @@ class EpochClock final : public Clock {
 };
 
 /// Ranges of scan n: 1 m + 4 mm per degree of LMS angle + (n mod 400) mm (whole
-/// millimetres at every 0.25 deg beam), no return between 170 and 175 deg. The scan number is recoverable from any beam, and the
-/// emulator's measurement time of every scan is kept.
+/// millimetres at every 0.25 deg beam), no return between 170 and 175 deg. The scan number is
+/// recoverable from any beam, and the emulator's measurement time of every scan is kept.
 struct Scene {
   std::mutex mutex;
   std::uint64_t next = 0;
@@ -352,7 +352,7 @@ TEST(Lms200Driver, DroppedBytesCostScansNeverCorruptThem) {
 TEST(Lms200Driver, CommandsSurviveCorruptionAndDrops) {
   Rig rig({}, 9);
   rig.config.attempts = 8;
-  rig.config.variant = {100, 100};  // 212-byte scans: 43 % come through intact
+  rig.config.variant = {100, 100};     // 212-byte scans: 43 % come through intact
   rig.config.command_timeout_s = 0.3;  // a reply cut short by a drop waits this long
   rig.emulator->set_faults({.corrupt_byte_probability = 0.002, .drop_byte_probability = 0.002});
   Lms200Driver driver = rig.make();
@@ -438,6 +438,22 @@ TEST(Lms200Driver, SilentDeviceFailsToOpenAfterProbingEveryRate) {
   EXPECT_EQ(driver.metrics().probe_misses, 4U);
 }
 
+/// Reads up to `wanted` lines within 3 s, riding out the errors of a recovery; each
+/// line must be a scene scan, beam for beam.
+std::size_t lines_after_recovery(Lms200Driver& driver, std::size_t wanted) {
+  std::size_t lines = 0;
+  const auto end = std::chrono::steady_clock::now() + 3s;
+  while (lines < wanted && std::chrono::steady_clock::now() < end) {
+    try {
+      EXPECT_GE(Scene::identify(driver.read_line(0.5)), 0);
+      ++lines;
+    } catch (const DeviceError&) {
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+  return lines;
+}
+
 TEST(Lms200Driver, StalledStreamIsRevived) {
   Rig rig;
   rig.config.variant = {100, 100};
@@ -449,17 +465,7 @@ TEST(Lms200Driver, StalledStreamIsRevived) {
   // A power glitch reboots the device behind the driver's back: 9600 Bd, values on
   // request. The port is fine, the stream just stops.
   rig.emulator->power_cycle();
-  std::size_t lines = 0;
-  const auto end = std::chrono::steady_clock::now() + 3s;
-  while (lines < 5 && std::chrono::steady_clock::now() < end) {
-    try {
-      EXPECT_GE(Scene::identify(driver.read_line(0.5)), 0);
-      ++lines;
-    } catch (const DeviceError&) {
-      std::this_thread::sleep_for(20ms);
-    }
-  }
-  EXPECT_EQ(lines, 5U);
+  EXPECT_EQ(lines_after_recovery(driver, 5), 5U);
   EXPECT_EQ(rig.emulator->baud(), BaudRate::k500000);
   EXPECT_GE(driver.metrics().revivals, 1U);
   EXPECT_EQ(driver.metrics().disconnects, 0U);
@@ -497,17 +503,7 @@ TEST(Lms200Driver, DisappearanceIsReportedThenTheDeviceIsReopened) {
   }
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 200ms);
   rig.emulator->reappear();
-  std::size_t lines = 0;
-  const auto end = std::chrono::steady_clock::now() + 3s;
-  while (lines < 5 && std::chrono::steady_clock::now() < end) {
-    try {
-      EXPECT_GE(Scene::identify(driver.read_line(0.5)), 0);
-      ++lines;
-    } catch (const DeviceError&) {
-      std::this_thread::sleep_for(20ms);
-    }
-  }
-  EXPECT_EQ(lines, 5U);
+  EXPECT_EQ(lines_after_recovery(driver, 5), 5U);
   const Lms200Metrics m = driver.metrics();
   EXPECT_EQ(m.disconnects, 1U);
   EXPECT_EQ(m.reconnects, 1U);
@@ -519,11 +515,12 @@ TEST(Lms200Driver, DisappearanceIsReportedThenTheDeviceIsReopened) {
 
 TEST(Lms200LaserLine, EverySpecialCodeIsNoReturnWithItsReason) {
   const std::vector<std::pair<std::uint16_t, NoReturn>> cases = {
-      {8191, NoReturn::kInvalid},   {8190, NoReturn::kDazzled},   {8189, NoReturn::kMaxRange},
-      {8188, NoReturn::kInvalid},   {8187, NoReturn::kLowSignal}, {8186, NoReturn::kReadError},
-      {8185, NoReturn::kInvalid},   {8184, NoReturn::kInvalid},   {8183, NoReturn::kMaxRange},
-      {8182, NoReturn::kNone},      {1, NoReturn::kNone},         {0, NoReturn::kInvalid}};
+      {8191, NoReturn::kInvalid}, {8190, NoReturn::kDazzled},   {8189, NoReturn::kMaxRange},
+      {8188, NoReturn::kInvalid}, {8187, NoReturn::kLowSignal}, {8186, NoReturn::kReadError},
+      {8185, NoReturn::kInvalid}, {8184, NoReturn::kInvalid},   {8183, NoReturn::kMaxRange},
+      {8182, NoReturn::kNone},    {1, NoReturn::kNone},         {0, NoReturn::kInvalid}};
   std::vector<sick::Measurement> values;
+  values.reserve(cases.size());
   for (const auto& [code, reason] : cases) values.push_back(sick::decode_measurement(code));
   const LaserLine line = lms200_laser_line(values, Units::kMillimetres, {100, 25}, 1.5);
   ASSERT_TRUE(line.valid());

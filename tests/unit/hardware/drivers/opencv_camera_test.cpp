@@ -218,8 +218,8 @@ TEST(OpencvCamera, ABlockedBackendTimesOutAndRecovers) {
     EXPECT_EQ(e.kind(), DeviceErrorKind::kTimeout);
   }
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 400ms);  // the caller was not held up
-  EXPECT_THROW(camera.grab(0.1), DeviceError);  // still blocked: times out at once
-  const CameraFrame f = camera.grab(2.0);       // the backend came back
+  EXPECT_THROW(camera.grab(0.1), DeviceError);              // still blocked: times out at once
+  const CameraFrame f = camera.grab(2.0);                   // the backend came back
   EXPECT_FALSE(f.bgr.empty());
   EXPECT_EQ(camera.metrics().timeouts, 2U);
 }

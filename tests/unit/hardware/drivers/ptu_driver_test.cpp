@@ -322,8 +322,8 @@ TEST(PtuDriver, DisappearanceIsReportedThenTheUnitIsReopened) {
     EXPECT_EQ(e.kind(), DeviceErrorKind::kDisconnected);
   }
   EXPECT_THROW(driver.position(), DeviceError);  // absent: reopening fails
-  rig.emulator->reappear();  // power-on state: echo, verbose, at 0
-  std::this_thread::sleep_for(450ms);  // past the longest backoff
+  rig.emulator->reappear();                      // power-on state: echo, verbose, at 0
+  std::this_thread::sleep_for(450ms);            // past the longest backoff
   const PanTiltSample s = driver.position();
   EXPECT_DOUBLE_EQ(s.pan_deg, 0.0);
   EXPECT_TRUE(rig.emulator->terse());

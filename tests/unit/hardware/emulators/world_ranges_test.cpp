@@ -47,7 +47,7 @@ std::shared_ptr<const sim::World> room() {
 }
 
 struct Bench {
-  explicit Bench(Transform T_world_robot, PanTiltAngles angles, sick::Variant variant = {100, 25})
+  Bench(const Transform& T_world_robot, PanTiltAngles angles, sick::Variant variant = {100, 25})
       : world(room()), view(world, options()) {
     view.set_robot_pose(T_world_robot);
     view.set_pantilt(angles);
