@@ -9,9 +9,11 @@ patrol_unit_test(test_depth_interpolation depth/depth_interpolation_test.cpp LIB
 patrol_unit_test(test_rigid_fit registration/rigid_fit_test.cpp LIBS patrol_core)
 patrol_unit_test(test_matching registration/matching_test.cpp LIBS patrol_core)
 patrol_unit_test(test_living_room_registration registration/living_room_registration_test.cpp
-  LIBS patrol_core opencv_imgcodecs)
+  LIBS patrol_core)
 patrol_unit_test(test_living_room_depth depth/living_room_depth_test.cpp
-  LIBS patrol_core opencv_imgcodecs)
+  LIBS patrol_core)
 patrol_unit_test(test_registration registration/registration_test.cpp
-  LIBS patrol_core opencv_imgcodecs)
+  LIBS patrol_core)
 patrol_unit_test(test_visibility_map visibility/visibility_map_test.cpp LIBS patrol_core)
+patrol_unit_test(test_detection detection/change_detector_test.cpp detection/fusion_test.cpp
+  detection/report_test.cpp LIBS patrol_core)
