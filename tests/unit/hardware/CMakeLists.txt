@@ -10,3 +10,17 @@ patrol_unit_test(test_dataset dataset/dataset_test.cpp LIBS patrol_dataset openc
 patrol_unit_test(test_sim_geometry sim/geometry_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_scene sim/scene_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_world sim/world_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_stop_acquisition acquisition/stop_acquisition_test.cpp
+  LIBS patrol_sim_devices nlohmann_json::nlohmann_json)
+patrol_unit_test(test_sim_pan_tilt sim/devices/sim_pan_tilt_test.cpp LIBS patrol_sim_devices)
+patrol_unit_test(test_sim_rig sim/devices/sim_rig_test.cpp
+  LIBS patrol_sim_devices nlohmann_json::nlohmann_json)
+patrol_unit_test(test_lms200_driver drivers/lms200_driver_test.cpp
+  LIBS patrol_drivers patrol_emulators)
+patrol_unit_test(test_ptu_driver drivers/ptu_driver_test.cpp LIBS patrol_drivers patrol_emulators)
+patrol_unit_test(test_opencv_camera drivers/opencv_camera_test.cpp
+  LIBS patrol_drivers opencv_imgcodecs)
+patrol_unit_test(test_world_ranges emulators/world_ranges_test.cpp
+  LIBS patrol_emulators patrol_drivers patrol_sim_devices)
+patrol_unit_test(test_acquisition_on_emulators drivers/acquisition_on_emulators_test.cpp
+  LIBS patrol_drivers patrol_emulators opencv_imgcodecs)
