@@ -4,3 +4,6 @@ target_link_libraries(bench_registration PRIVATE patrol_core opencv_imgcodecs be
   patrol_warnings)
 target_compile_definitions(bench_registration PRIVATE
   PATROL_TESTDATA_DIR="${PROJECT_SOURCE_DIR}/../shared/testdata")
+
+add_executable(sim_preview sim_preview.cpp)
+target_link_libraries(sim_preview PRIVATE patrol_sim opencv_imgcodecs patrol_warnings)

@@ -52,7 +52,10 @@ class Node {
       if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
         std::string list;
         for (const auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-        fail("unknown key \"" + key + "\" (allowed: " + list + ")");
+        std::string problem = "unknown key \"" + key + "\" (allowed: ";
+        problem += list;
+        problem += ")";
+        fail(problem);
       }
     }
   }
@@ -164,8 +167,8 @@ class Node {
   /// Linear RGB factors: a number (grey) or [r, g, b], each in [lo, hi].
   Eigen::Vector3d rgb_factor(double lo, double hi) const {
     if (j_->is_number()) return Eigen::Vector3d::Constant(number_in(lo, hi));
-    const Eigen::Vector3d v = vec3();
-    for (int i = 0; i < 3; ++i) (*this)[static_cast<std::size_t>(i)].number_in(lo, hi);
+    Eigen::Vector3d v = vec3();  // checks the shape first
+    for (std::size_t i = 0; i < 3; ++i) (*this)[i].number_in(lo, hi);
     return v;
   }
 
@@ -289,6 +292,8 @@ class Parser {
       opt_number("period_m", spec.period_m, 0.05, 20.0);
       opt_number("texels_per_m", spec.texels_per_m, 10.0, 2000.0);
       opt_number("speckles_per_m2", spec.speckles_per_m2, 0.0, 10000.0);
+      opt_number("speckle_m", spec.speckle_m, 0.0, 0.5);
+      opt_number("speckle_contrast", spec.speckle_contrast, 0.0, 0.75);
       if (const auto s = m.get("seed"))
         spec.seed = static_cast<std::uint64_t>(s->integer_in(0, 1 << 30));
       if (spec.period_m * spec.texels_per_m > 4096.0) {
@@ -301,7 +306,7 @@ class Parser {
       spec.colours = {m.at("colour").colour()};
     } else if (type == "noise") {
       m.allow_keys({"type", "colour", "accent", "feature_m", "contrast", "period_m", "texels_per_m",
-                    "speckles_per_m2", "seed"});
+                    "speckles_per_m2", "speckle_m", "speckle_contrast", "seed"});
       spec.kind = TextureKind::noise;
       spec.colours = {m.at("colour").colour()};
       if (m.has("accent")) spec.colours.push_back(m.at("accent").colour());
@@ -310,14 +315,14 @@ class Parser {
       common_tiled();
     } else if (type == "checker") {
       m.allow_keys({"type", "colour", "colour2", "feature_m", "period_m", "texels_per_m",
-                    "speckles_per_m2", "seed"});
+                    "speckles_per_m2", "speckle_m", "speckle_contrast", "seed"});
       spec.kind = TextureKind::checker;
       spec.colours = {colour("colour", Rgb{30, 30, 30}), colour("colour2", Rgb{220, 220, 220})};
       opt_number("feature_m", spec.feature_m, 0.002, 10.0);
       common_tiled();
     } else if (type == "tiles") {
       m.allow_keys({"type", "colour", "grout", "feature_m", "line_m", "contrast", "period_m",
-                    "texels_per_m", "speckles_per_m2", "seed"});
+                    "texels_per_m", "speckles_per_m2", "speckle_m", "speckle_contrast", "seed"});
       spec.kind = TextureKind::tiles;
       spec.colours = {m.at("colour").colour(), colour("grout", Rgb{90, 90, 90})};
       spec.feature_m = 0.3;
@@ -328,7 +333,7 @@ class Parser {
       common_tiled();
     } else if (type == "wood") {
       m.allow_keys({"type", "colour", "dark", "feature_m", "contrast", "period_m", "texels_per_m",
-                    "speckles_per_m2", "seed"});
+                    "speckles_per_m2", "speckle_m", "speckle_contrast", "seed"});
       spec.kind = TextureKind::wood;
       spec.colours = {m.at("colour").colour(), colour("dark", Rgb{120, 80, 50})};
       spec.feature_m = 0.012;

@@ -48,7 +48,8 @@ cv::Mat fractal_noise(int w, int h, double period_m, double feature_m, std::uint
       lattice[i] = 2.0 * hash_unit(hash_coords(seed, static_cast<std::uint64_t>(k), i)) - 1.0;
     }
     const auto at = [&](int i, int j) {
-      return lattice[static_cast<std::size_t>(positive_mod(j, ny) * nx + positive_mod(i, nx))];
+      return lattice[static_cast<std::size_t>(positive_mod(j, ny)) * static_cast<std::size_t>(nx) +
+                     static_cast<std::size_t>(positive_mod(i, nx))];
     };
     for (int y = 0; y < h; ++y) {
       const double gy = (y + 0.5) * ny / h;
@@ -88,8 +89,13 @@ void add_speckles(cv::Mat& img, const MaterialSpec& spec, Rng& rng) {
   const int count = static_cast<int>(spec.speckles_per_m2 * area_m2);
   for (int i = 0; i < count; ++i) {
     const cv::Point centre(rng.uniform_int(0, img.cols - 1), rng.uniform_int(0, img.rows - 1));
-    const int radius = rng.uniform_int(1, std::max(1, static_cast<int>(0.012 * spec.texels_per_m)));
-    const double f = rng.uniform() < 0.5 ? rng.uniform(0.35, 0.7) : rng.uniform(1.25, 1.6);
+    const int radius =
+        rng.uniform_int(1, std::max(1, static_cast<int>(spec.speckle_m * spec.texels_per_m)));
+    // Half the dots darker, half lighter, by 0.6..1.3 (dark) or 0.5..1.2 (light) times the
+    // speckle contrast: at the default 0.5, factors 0.35..0.7 and 1.25..1.6.
+    const double k = spec.speckle_contrast;
+    const double f =
+        rng.uniform() < 0.5 ? 1.0 - k * rng.uniform(0.6, 1.3) : 1.0 + k * rng.uniform(0.5, 1.2);
     const cv::Vec3b base = img.at<cv::Vec3b>(centre);
     const cv::Vec3d c = cv::Vec3d(base[0], base[1], base[2]) * f;
     cv::circle(img, centre, radius, cv::Scalar(c[0], c[1], c[2]), cv::FILLED, cv::LINE_AA);

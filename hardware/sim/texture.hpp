@@ -33,7 +33,9 @@ struct MaterialSpec {
   double line_m = 0.006;          ///< grout width (tiles), metres
   double period_m = 2.0;          ///< size of the repeating texture sheet (tiled kinds), metres
   double texels_per_m = 200.0;    ///< texture resolution of tiled kinds (5 mm texels)
-  double speckles_per_m2 = 0.0;   ///< random small dots (noise, tiles, wood), per m^2
+  double speckles_per_m2 = 0.0;   ///< random small dots (tiled kinds), per m^2
+  double speckle_m = 0.012;       ///< largest dot radius, metres (the smallest is one texel)
+  double speckle_contrast = 0.5;  ///< dots differ from the surface by about this fraction
   std::vector<std::string> text;  ///< poster: lines of printed text, top to bottom
   int shapes = 12;                ///< poster: number of random shapes
   int width_px = 480;             ///< poster image size, texels
