@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -12,7 +13,7 @@ namespace patrol::sim {
 
 namespace {
 
-constexpr int kLeafSize = 2;         // primitives per BVH leaf
+constexpr int kLeafSize = 1;         // primitives per BVH leaf
 constexpr double kShadowEps = 1e-6;  // metres: keeps shadow rays off their own surface
 
 /// FNV-1a of a string: a platform-independent hash for per-object texture offsets.
@@ -82,7 +83,13 @@ World build_world(const Scene& scene, std::string_view variant_name, const World
   world.lighting_ = variant.lighting;
   world.object_names_ = scene.object_names;
   world.textures_.reserve(scene.materials.size());
+  using Clock = std::chrono::steady_clock;
+  const auto seconds = [](Clock::time_point a, Clock::time_point b) {
+    return std::chrono::duration<double>(b - a).count();
+  };
+  const auto t0 = Clock::now();
   for (const auto& m : scene.materials) world.textures_.push_back(std::make_shared<Texture>(m));
+  const auto t1 = Clock::now();
 
   for (const ObjectSpec& obj : scene.objects_of(variant.name)) {
     const Eigen::Isometry3d T_world_object = obj.pose.transform();
@@ -106,7 +113,10 @@ World build_world(const Scene& scene, std::string_view variant_name, const World
     }
   }
   world.build_bvh();
+  const auto t2 = Clock::now();
   world.bake_lightmaps(options);
+  const auto t3 = Clock::now();
+  world.build_stats_ = {seconds(t0, t1), seconds(t1, t2), seconds(t2, t3)};
   return world;
 }
 
@@ -281,11 +291,10 @@ int World::closest(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, do
     // Test both children here and push the farther first, so the nearer is visited
     // first and the farther is usually culled by the shortened t.
     const float t_far = round_up(t);
-    const float a = enter_box(nodes_[static_cast<std::size_t>(node.first)].min,
-                              nodes_[static_cast<std::size_t>(node.first)].max, ray, f_min, t_far);
-    const float b =
-        enter_box(nodes_[static_cast<std::size_t>(node.first + 1)].min,
-                  nodes_[static_cast<std::size_t>(node.first + 1)].max, ray, f_min, t_far);
+    const Node& left = nodes_[static_cast<std::size_t>(node.first)];
+    const Node& right = nodes_[static_cast<std::size_t>(node.first) + 1];
+    const float a = enter_box(left.min, left.max, ray, f_min, t_far);
+    const float b = enter_box(right.min, right.max, ray, f_min, t_far);
     const bool a_first = a <= b;
     const float near_t = a_first ? a : b;
     const float far_t = a_first ? b : a;
@@ -451,8 +460,9 @@ void World::render_rows(const PinholeCamera& camera, const Transform& T_world_ca
         if (want_ids) id_row[u] = -1;
         if (want_depth) depth_row[u] = 0.0F;
         if (options.noise_sigma <= 0.0) continue;
-        linear = Eigen::Vector3d(srgb_to_linear(background[2]), srgb_to_linear(background[1]),
-                                 srgb_to_linear(background[0]));
+        linear = Eigen::Vector3f(srgb_to_linear(background[2]), srgb_to_linear(background[1]),
+                                 srgb_to_linear(background[0]))
+                     .cast<double>();
       } else {
         const Primitive& prim = prims_[static_cast<std::size_t>(prim_index)];
         const LocalHit local = describe_hit(prim, origin, dir, t);
@@ -474,7 +484,7 @@ void World::render_rows(const PinholeCamera& camera, const Transform& T_world_ca
       cv::Vec3b& px = row[u];
       for (int c = 0; c < 3; ++c) {
         const double value = std::clamp(linear[2 - c], 0.0, 1.0);
-        double code = encode[static_cast<std::size_t>(value * kLut)];
+        double code = static_cast<double>(encode[static_cast<std::size_t>(value * kLut)]);
         if (options.noise_sigma > 0.0) {
           const std::uint64_t r = mix64(h + static_cast<std::uint64_t>(c));
           double sum = 0.0;

@@ -53,6 +53,13 @@ struct WorldOptions {
   int lightmap_max_cells = 400;   ///< per face side: bounds memory for huge faces
 };
 
+/// Where build_world spent its time (wall clock, seconds): for benchmarks and logs.
+struct WorldBuildStats {
+  double textures_s = 0.0;   ///< generating every material's texture and mip pyramid
+  double bvh_s = 0.0;        ///< flattening the objects and building the BVH
+  double lightmaps_s = 0.0;  ///< baking the light maps (shadow rays)
+};
+
 /// A rendered view: colour and, on request, the ground truth behind every pixel.
 struct RenderLayers {
   cv::Mat bgr;        ///< CV_8UC3
@@ -96,6 +103,7 @@ class World {
   /// The irradiance the renderer uses at a hit: interpolated from the baked light map.
   Eigen::Vector3d baked_irradiance(int primitive, const LocalHit& local) const;
   std::size_t lightmap_samples() const { return lightmap_.size(); }
+  const WorldBuildStats& build_stats() const { return build_stats_; }
 
   const std::string& object_name(int id) const;  ///< "" for an unknown id
   int object_id(std::string_view name) const;    ///< -1 if the scene has no such object
@@ -148,6 +156,7 @@ class World {
   Lighting lighting_;
   std::vector<std::array<FaceMap, 6>> face_maps_;  ///< per primitive, per face
   std::vector<Eigen::Vector3f> lightmap_;          ///< linear RGB irradiance samples
+  WorldBuildStats build_stats_;
 };
 
 /// The world of `variant` of `scene` (throws SceneError for an unknown variant).

@@ -216,8 +216,8 @@ TEST(World, VariantGainAndTintScaleLinearLight) {
   const cv::Mat a = ref.render(cam, looking_along_x({0, 0, 1}), opt);
   const cv::Mat b = dim.render(cam, looking_along_x({0, 0, 1}), opt);
   // Gain 0.5 in linear light is 0.5^(1/2.2) = 0.73 in code values; blue also tinted 0.5.
-  const cv::Vec3b pa = a.at<cv::Vec3b>(10, 20);
-  const cv::Vec3b pb = b.at<cv::Vec3b>(10, 20);
+  const cv::Vec3b& pa = a.at<cv::Vec3b>(10, 20);
+  const cv::Vec3b& pb = b.at<cv::Vec3b>(10, 20);
   for (int c = 0; c < 3; ++c) {
     const double f = c == 0 ? 0.25 : 0.5;
     // One 8-bit level of rounding on each side.
@@ -225,16 +225,23 @@ TEST(World, VariantGainAndTintScaleLinearLight) {
   }
 }
 
-TEST(World, PointLightLambertAndShadow) {
+/// The base scene's materials with other objects and lighting, and no variants.
+json lit_scene(const char* objects, const char* lighting) {
   json doc = base_scene();
   doc.erase("variants");
-  doc["objects"] = json::parse(R"([
+  doc["objects"] = json::parse(objects);
+  doc["lighting"] = json::parse(lighting);
+  return doc;
+}
+
+TEST(World, PointLightLambertAndShadow) {
+  const json doc = lit_scene(R"([
     {"name": "floor", "material": "grey",
      "primitives": [{"type": "quad", "centre": [0, 0, 0], "size": [10, 10], "normal": [0, 0, 1]}]},
     {"name": "blocker", "material": "grey",
      "primitives": [{"type": "box", "centre": [3, 0, 1], "size": [0.2, 0.2, 0.2]}]}
-  ])");
-  doc["lighting"] = json::parse(R"({"ambient": 0.1,
+  ])",
+                             R"({"ambient": 0.1,
     "lights": [{"type": "point", "position": [0, 0, 2], "intensity": 2.0, "falloff_m": 4.0}]})");
   const World world = build_world(parse_scene(doc, "w"), "reference");
   const Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
@@ -247,15 +254,13 @@ TEST(World, PointLightLambertAndShadow) {
 }
 
 TEST(World, BakedIrradianceInterpolatesTheExactOne) {
-  json doc = base_scene();
-  doc.erase("variants");
-  doc["objects"] = json::parse(R"([
+  const json doc = lit_scene(R"([
     {"name": "floor", "material": "grey",
      "primitives": [{"type": "quad", "centre": [0, 0, 0], "size": [6, 6], "normal": [0, 0, 1]}]},
     {"name": "crate", "material": "grey",
      "primitives": [{"type": "box", "centre": [1, 1, 0.5], "size": [0.6, 0.4, 1.0], "rpy_deg": [0, 0, 30]}]}
-  ])");
-  doc["lighting"] = json::parse(R"({"ambient": 0.1,
+  ])",
+                             R"({"ambient": 0.1,
     "lights": [{"type": "point", "position": [-1, -1, 2.5], "intensity": 2.0, "falloff_m": 3.0}]})");
   WorldOptions options;
   options.shadows = false;  // a smooth field: interpolation error only
