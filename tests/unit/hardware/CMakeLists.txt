@@ -10,3 +10,4 @@ patrol_unit_test(test_dataset dataset/dataset_test.cpp LIBS patrol_dataset openc
 patrol_unit_test(test_sim_geometry sim/geometry_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_scene sim/scene_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_world sim/world_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_sim_paper_lab sim/paper_lab_test.cpp LIBS patrol_sim)

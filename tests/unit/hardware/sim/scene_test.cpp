@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "hardware/sim/ground_truth.hpp"
 
@@ -140,6 +143,34 @@ TEST(Scene, GroundTruthRegionsFromEdits) {
   EXPECT_EQ(changes[4].kind, ChangeKind::recoloured);
   EXPECT_EQ(changes[4].regions[0].role, RegionRole::appearance);
   EXPECT_TRUE(ground_truth_changes(s, "reference").empty());
+}
+
+TEST(Scene, DocumentedExampleParsesAndHasItsChanges) {
+  // docs/scene-format.md ends with an example scene: it must stay valid.
+  std::ifstream in(PATROL_SOURCE_DIR "/docs/scene-format.md");
+  ASSERT_TRUE(in);
+  const std::string doc((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto begin = doc.find("```json\n");
+  ASSERT_NE(begin, std::string::npos);
+  const auto end = doc.find("\n```", begin + 8);
+  ASSERT_NE(end, std::string::npos);
+  const Scene s = parse_scene(json::parse(doc.substr(begin + 8, end - begin - 8)), "example");
+  EXPECT_EQ(s.objects.size(), 5U);
+  EXPECT_EQ(s.objects[4].category, "chair");  // from the template
+  EXPECT_EQ(s.materials[static_cast<std::size_t>(s.objects[4].primitives[1].material)].name,
+            "blue");  // slot "fabric" mapped by material_map
+  const auto changes = ground_truth_changes(s, "changed");
+  ASSERT_EQ(changes.size(), 2U);
+  EXPECT_EQ(changes[0].kind, ChangeKind::moved);
+  EXPECT_TRUE(changes[0].geometric);
+  ASSERT_TRUE(changes[0].before && changes[0].after);
+  EXPECT_NEAR(changes[0].after->centre.x() - changes[0].before->centre.x(), -0.8, 1e-12);
+  // A poster swapped for another: same geometry, appearance only.
+  EXPECT_EQ(changes[1].kind, ChangeKind::retextured);
+  EXPECT_FALSE(changes[1].geometric);
+  ASSERT_EQ(changes[1].regions.size(), 1U);
+  EXPECT_EQ(changes[1].regions[0].role, RegionRole::appearance);
+  EXPECT_NEAR(changes[1].regions[0].box.centre.y(), 2.995, 1e-12);
 }
 
 TEST(Scene, ErrorsNameFilePathAndProblem) {
