@@ -7,3 +7,7 @@ target_compile_definitions(bench_registration PRIVATE
 
 add_executable(sim_preview sim_preview.cpp)
 target_link_libraries(sim_preview PRIVATE patrol_sim opencv_imgcodecs patrol_warnings)
+
+add_executable(sim_scene_check sim_scene_check.cpp)
+target_link_libraries(sim_scene_check PRIVATE patrol_sim opencv_features2d opencv_imgcodecs
+  patrol_warnings)
