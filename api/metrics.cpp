@@ -1,9 +1,10 @@
 #include "api/metrics.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cassert>
+#include <charconv>
 #include <cmath>
-#include <sstream>
 
 namespace patrol::api {
 namespace {
@@ -26,10 +27,10 @@ std::string escape_label(const std::string& value) {
 std::string format_number(double v) {
   if (std::isinf(v)) return v > 0 ? "+Inf" : "-Inf";
   if (std::isnan(v)) return "NaN";
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
+  // The shortest text that reads back as the same double: 0.005, not 0.0050000000000000001.
+  std::array<char, 32> buf{};
+  const auto [end, ec] = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  return ec == std::errc() ? std::string(buf.data(), end) : std::to_string(v);
 }
 
 std::string label_text(const Metrics::Labels& labels, const std::string& extra_key = {},

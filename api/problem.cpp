@@ -4,8 +4,18 @@
 
 namespace patrol::api {
 
+namespace {
+
+/// Client bytes (a path, a parameter) can reach a message and need not be UTF-8; they
+/// are replaced (U+FFFD) rather than make the answer throw.
+std::string dump(const nlohmann::json& body) {
+  return body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+}  // namespace
+
 Response json_response(const Request& req, http::status status, const nlohmann::json& body) {
-  return text_response(req, status, body.dump(), "application/json");
+  return text_response(req, status, dump(body), "application/json");
 }
 
 Response text_response(const Request& req, http::status status, std::string body,
@@ -28,7 +38,7 @@ Response problem_response(const Request& req, const ApiError& error) {
   body["status"] = static_cast<int>(error.status());
   body["detail"] = error.what();
   body["instance"] = std::string(req.target().substr(0, req.target().find('?')));
-  Response res = text_response(req, error.status(), body.dump(), "application/problem+json");
+  Response res = text_response(req, error.status(), dump(body), "application/problem+json");
   for (const auto& [name, value] : error.headers) res.set(name, value);
   return res;
 }

@@ -1,5 +1,6 @@
 #include "api/server.hpp"
 
+#include <array>
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/ssl.hpp>
@@ -46,6 +47,8 @@ constexpr bool kIsTls = std::is_same_v<Stream, TlsStream>;
 
 /// A TLS handshake or a websocket opening handshake must complete within this.
 constexpr std::chrono::seconds kHandshakeTimeout{10};
+/// How long a closing connection keeps reading (and dropping) what the client still sends.
+constexpr std::chrono::seconds kLinger{2};
 /// Events read from the log per refill of a websocket client's queue.
 constexpr std::size_t kRefillBatch = 64;
 /// Pause before accepting again after the acceptor failed (e.g. out of descriptors).
@@ -54,7 +57,7 @@ constexpr std::chrono::milliseconds kAcceptRetry{100};
 std::string event_frame(const storage::Event& e) {
   return nlohmann::json{
       {"seq", e.seq}, {"type", e.type}, {"created_at", e.created_at}, {"data", e.payload}}
-      .dump();
+      .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 /// One websocket client of the event stream. It keeps at most `websocket_send_queue`
@@ -334,7 +337,19 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     } else {
       beast::error_code ignored;
       stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+      // Lingering close: a client still sending the body we refused would get a reset
+      // (and lose our answer) if the socket closed with its bytes unread; read and drop
+      // them until it finishes or the deadline passes.
+      stream_.expires_after(kLinger);
+      linger();
     }
+  }
+
+  void linger() {
+    stream_.async_read_some(asio::buffer(discard_),
+                            [self = this->shared_from_this()](beast::error_code ec, std::size_t) {
+                              if (!ec) self->linger();
+                            });
   }
 
   Stream stream_;
@@ -342,6 +357,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
   std::shared_ptr<Response> response_;
+  std::array<char, 4096> discard_{};
   bool first_ = true;
 };
 

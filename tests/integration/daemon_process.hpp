@@ -134,11 +134,12 @@ class DaemonProcess {
     boost::asio::io_context io;
     boost::asio::ip::tcp::socket socket(io);
     socket.connect({boost::asio::ip::make_address("127.0.0.1"), port_});
-    boost::asio::write(socket, boost::asio::buffer(raw));
+    boost::beast::error_code ec;
+    // The daemon may answer (413) and stop reading before all of it is sent.
+    boost::asio::write(socket, boost::asio::buffer(raw), ec);
     boost::beast::flat_buffer buffer;
     http::response_parser<http::string_body> parser;
     parser.body_limit(64 << 20);
-    boost::beast::error_code ec;
     http::read(socket, buffer, parser, ec);
     if (ec) throw std::runtime_error("no answer: " + ec.message());
     Reply r;

@@ -17,13 +17,11 @@ TEST(Metrics, RendersPrometheusTextFormat) {
   EXPECT_NE(text.find("# TYPE patrol_things_total counter\n"), std::string::npos);
   EXPECT_NE(text.find("patrol_things_total{kind=\"a\\\"b\"} 2\n"), std::string::npos) << text;
   // Buckets are cumulative; +Inf equals the count.
-  EXPECT_NE(text.find("patrol_wait_seconds_bucket{le=\"0.10000000000000001\"} 1\n"),
-            std::string::npos)
-      << text;
+  EXPECT_NE(text.find("patrol_wait_seconds_bucket{le=\"0.1\"} 1\n"), std::string::npos) << text;
   EXPECT_NE(text.find("patrol_wait_seconds_bucket{le=\"1\"} 2\n"), std::string::npos);
   EXPECT_NE(text.find("patrol_wait_seconds_bucket{le=\"+Inf\"} 3\n"), std::string::npos);
   EXPECT_NE(text.find("patrol_wait_seconds_count 3\n"), std::string::npos);
-  EXPECT_NE(text.find("patrol_wait_seconds_sum 5.5499999999999998\n"), std::string::npos) << text;
+  EXPECT_NE(text.find("patrol_wait_seconds_sum 5.55\n"), std::string::npos) << text;
 }
 
 TEST(Metrics, CollectorsRunAtRender) {

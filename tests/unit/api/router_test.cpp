@@ -121,6 +121,9 @@ TEST(Router, AlarmListFiltersAndPages) {
                  "bad-request");
   expect_problem(f.request(http::verb::get, "/api/v1/alarms?limit=100000", v),
                  http::status::bad_request, "bad-request");
+  // Bytes that are not UTF-8 in a parameter still give a JSON problem (found by fuzzing).
+  expect_problem(f.request(http::verb::get, "/api/v1/alarms?state=%FF", v),
+                 http::status::bad_request, "bad-request");
   expect_problem(f.request(http::verb::get, "/api/v1/alarms?limit=abc", v),
                  http::status::bad_request, "bad-request");
 }
@@ -128,8 +131,9 @@ TEST(Router, AlarmListFiltersAndPages) {
 TEST(Router, UnknownIdsAre404) {
   ApiFixture f;
   const auto admin = f.token(Role::kAdmin, "a");
-  for (const char* target : {"/api/v1/alarms/999", "/api/v1/alarms/abc", "/api/v1/alarms/-1",
-                             "/api/v1/jobs/42", "/api/v1/webhooks/7", "/api/v1/nothing"}) {
+  for (const char* target :
+       {"/api/v1/alarms/999", "/api/v1/alarms/abc", "/api/v1/alarms/-1", "/api/v1/jobs/42",
+        "/api/v1/webhooks/7", "/api/v1/nothing", "/api/v1/alarms/%FF%FE"}) {
     expect_problem(f.request(http::verb::get, target, admin), http::status::not_found, "not-found");
   }
   expect_problem(f.request(http::verb::post, "/api/v1/alarms/999/ack", admin),
