@@ -75,6 +75,18 @@ std::uint32_t direction_bins_within(const Eigen::Vector3f& d, double angle_rad) 
   return mask | (std::uint32_t{1} << direction_bin(d));
 }
 
+Eigen::Vector3f direction_bins_mean(std::uint32_t bins) {
+  Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+  int n = 0;
+  for (int k = 0; k < kDirectionBins; ++k) {
+    if ((bins >> k & 1U) != 0) {
+      sum += bin_centres()[static_cast<std::size_t>(k)];
+      ++n;
+    }
+  }
+  return n > 0 ? Eigen::Vector3f(sum / static_cast<float>(n)) : sum;
+}
+
 void validate(const VisibilityParams& p) {
   const auto fail = [](const std::string& what) {
     throw std::invalid_argument("visibility parameters: " + what);

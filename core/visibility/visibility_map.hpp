@@ -72,6 +72,8 @@ int direction_bin(const Eigen::Vector3f& d);
 Eigen::Vector3f direction_bin_centre(int k);
 /// The bins whose centres lie within `angle_rad` of the unit direction `d`.
 std::uint32_t direction_bins_within(const Eigen::Vector3f& d, double angle_rad);
+/// The mean of the centres of the bins set in `bins` (not normalised; zero for none).
+Eigen::Vector3f direction_bins_mean(std::uint32_t bins);
 
 /// Counts of one insert_scan().
 struct VisibilityInsertStats {

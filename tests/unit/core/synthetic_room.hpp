@@ -50,9 +50,10 @@ struct Hit {
 struct Room {
   std::vector<Solid> solids;
 
+  int next_id = 0;  ///< ids stay unique when solids are removed and added
+
   void add(std::string name, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, Paint paint) {
-    const int id = static_cast<int>(solids.size());
-    solids.push_back({std::move(name), Eigen::AlignedBox3d(lo, hi), std::move(paint), id});
+    solids.push_back({std::move(name), Eigen::AlignedBox3d(lo, hi), std::move(paint), next_id++});
   }
 
   void remove(const std::string& name) {

@@ -1,0 +1,443 @@
+#include "core/detection/change_detector.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "core/cloud/transform.hpp"
+#include "core/detection/cell_clusters.hpp"
+
+namespace patrol {
+namespace {
+
+using ndt_detail::FlatCellMap;
+using ndt_detail::pack;
+
+// Fusion's ray ends: one per cell of this edge and label.
+constexpr double kRayCellM = 0.05;
+
+bool spatially_flagged(const NdtScores& s, std::size_t i, float threshold) {
+  if (s.spatial_status[i] == ScoreStatus::kNoModel) return true;
+  return s.spatial_status[i] == ScoreStatus::kScored && s.spatial[i] >= threshold;
+}
+
+// Every `step`-th of `points` so that at most `cap` remain.
+std::vector<Eigen::Vector3f> capped(const std::vector<Eigen::Vector3f>& points, std::size_t cap) {
+  if (points.size() <= cap || cap == 0) return points;
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(cap);
+  for (std::size_t k = 0; k < cap; ++k) out.push_back(points[k * points.size() / cap]);
+  return out;
+}
+
+}  // namespace
+
+void validate(const DetectionParams& p) {
+  const auto fail = [](const std::string& what) {
+    throw std::invalid_argument("detection parameters: " + what);
+  };
+  if (!(p.spatial_threshold > 0.0F && p.spatial_threshold < 1.0F)) {
+    fail("spatial_threshold outside (0, 1)");
+  }
+  if (!(p.colour_threshold > 0.0F && p.colour_threshold < 1.0F)) {
+    fail("colour_threshold outside (0, 1)");
+  }
+  if (!(p.registration_tolerance_m >= 0.0 && p.registration_tolerance_m <= 1.0)) {
+    fail("registration_tolerance_m outside 0..1 m");
+  }
+  if (!(p.planar_ratio > 0.0 && p.planar_ratio <= 1.0)) fail("planar_ratio outside (0, 1]");
+  if (!(p.pass_max_mahalanobis > 0.0)) fail("pass_max_mahalanobis must be positive");
+  if (!(p.pass_min_penetration_sigma >= 0.0)) fail("pass_min_penetration_sigma negative");
+  if (!(p.behind_surface_m >= 0.0)) fail("behind_surface_m negative");
+  if (!(p.disappeared_min_fraction >= 0.0 && p.disappeared_min_fraction <= 1.0)) {
+    fail("disappeared_min_fraction outside 0..1");
+  }
+  if (!(p.cluster_cell_m >= 0.01 && p.cluster_cell_m <= 2.0)) {
+    fail("cluster_cell_m outside 0.01..2 m");
+  }
+  if (!(p.crop_margin >= 0.0) || p.min_crop_px < 1) fail("crop_margin or min_crop_px");
+}
+
+ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visibility,
+                               std::vector<ReferenceView> views, const DetectionParams& params)
+    : model_(model),
+      visibility_(visibility),
+      views_(std::move(views)),
+      params_(params),
+      query_(params.query.value_or(model.params().query)) {
+  validate(params_);
+  const double floor = model.params().spatial_noise_sigma * model.params().spatial_noise_sigma;
+  frames_.reserve(model.gaussians().size());
+  for (const NdtGaussian& g : model.gaussians()) {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(g.covariance.cast<double>());
+    const Eigen::Vector3d lambda = es.eigenvalues().cwiseMax(1e-12);
+    Frame f;
+    f.mean = g.mean;
+    f.axes = es.eigenvectors().transpose().cast<float>();
+    f.sigma = lambda.cwiseSqrt().cast<float>();
+    f.inv_sigma = f.sigma.cwiseInverse();
+    // The support of ColourNdt's ScoreDistance::kOutsideSupport (docs/ndt.md): the
+    // half-width of a uniform patch with the variance beyond the noise floor, widened
+    // so any in-plane orientation of the patch is covered.
+    f.half_width = (6.0 * (lambda.array() - floor).max(0.0)).sqrt().matrix().cast<float>();
+    frames_.push_back(f);
+  }
+}
+
+bool ChangeDetector::within_tolerance(const Eigen::Vector3f& p) const {
+  const double tol = params_.registration_tolerance_m;
+  if (tol <= 0.0) return false;
+  const std::optional<CellIndex> c = model_.cell_of(p);
+  if (!c) return false;
+  const auto tol2 = static_cast<float>(tol * tol);
+  const NdtGaussian* first = model_.gaussians().data();
+  // The support reaches at most ~1.4 cells from a Gaussian's own cell (a sqrt(6) sigma
+  // half-width of a cell-sized patch), so the 26 neighbours hold every candidate within
+  // a tolerance below half a cell.
+  for (int dx = -1; dx <= 1; ++dx) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dz = -1; dz <= 1; ++dz) {
+        for (const NdtGaussian& g : model_.gaussians_in({c->x + dx, c->y + dy, c->z + dz})) {
+          const Frame& f = frames_[static_cast<std::size_t>(&g - first)];
+          const Eigen::Vector3f y = f.axes * (p - f.mean);
+          const Eigen::Vector3f u = (y.cwiseAbs() - f.half_width).cwiseMax(0.0F);
+          if (u.squaredNorm() <= tol2) return true;
+        }
+      }
+    }
+  }
+  return false;
+}
+
+bool ChangeDetector::behind_reference_surface(const Eigen::Vector3f& p,
+                                              const Eigen::Vector3f& seen_along) const {
+  // Hits from many sides (their mean direction is short): every side was seen.
+  if (seen_along.norm() < 0.3F) return false;
+  const Eigen::Vector3f along = seen_along.normalized();
+  const std::optional<CellIndex> c = model_.cell_of(p);
+  if (!c) return false;
+  const NdtGaussian* first = model_.gaussians().data();
+  const auto planar = static_cast<float>(params_.planar_ratio);
+  // The nearest planar Gaussian (by distance to its support).
+  float best = std::numeric_limits<float>::infinity();
+  float offset = 0.0F;  // p along the normal
+  float facing = 0.0F;  // the normal's component along the reference rays
+  for (int dx = -1; dx <= 1; ++dx) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dz = -1; dz <= 1; ++dz) {
+        for (const NdtGaussian& g : model_.gaussians_in({c->x + dx, c->y + dy, c->z + dz})) {
+          const Frame& f = frames_[static_cast<std::size_t>(&g - first)];
+          if (f.sigma[0] > planar * f.sigma[1]) continue;
+          const Eigen::Vector3f y = f.axes * (p - f.mean);
+          const float d = (y.cwiseAbs() - f.half_width).cwiseMax(0.0F).squaredNorm();
+          if (d < best) {
+            best = d;
+            offset = y[0];
+            facing = f.axes.row(0).dot(along);
+          }
+        }
+      }
+    }
+  }
+  // The reference rays travel along `along` towards the surface, so their sensors lie on
+  // the side where the normal coordinate has the sign opposite to `facing`; p is behind
+  // when its offset has the same sign. Rays grazing the plane (|facing| small) do not
+  // tell the sides apart.
+  return std::abs(facing) > 0.2F && offset * facing > 0.0F &&
+         static_cast<double>(std::abs(offset)) > params_.behind_surface_m;
+}
+
+bool ChangeDetector::confirm_pass(const RayPass& pass, Eigen::Vector3f& crossing) const {
+  const Eigen::Vector3f centre = visibility_->centre_of(pass.voxel);
+  const std::optional<CellIndex> cell = model_.cell_of(centre);
+  if (!cell) return false;
+  const Eigen::Vector3f ray = pass.end - pass.origin;
+  const float length = ray.norm();
+  if (!(length > 0.0F)) return false;
+  const auto slack =
+      static_cast<float>(0.5 * visibility_->params().voxel_size / static_cast<double>(length));
+  const auto tol = static_cast<float>(params_.registration_tolerance_m);
+  const auto planar = static_cast<float>(params_.planar_ratio);
+  const auto edge = static_cast<float>(params_.pass_edge_margin_m);
+  const auto max_d2 =
+      static_cast<float>(params_.pass_max_mahalanobis * params_.pass_max_mahalanobis);
+  const auto beyond = static_cast<float>(params_.pass_min_penetration_sigma);
+  const float sqrt3 = std::sqrt(3.0F);
+  const NdtGaussian* first = model_.gaussians().data();
+  for (const NdtGaussian& g : model_.gaussians_in(*cell)) {
+    const Frame& f = frames_[static_cast<std::size_t>(&g - first)];
+    // The ray in the Gaussian's principal frame, y(t) = y0 + t w (t = 0 at the origin,
+    // 1 at the return); axis 0 has the smallest deviation.
+    const Eigen::Vector3f y0 = f.axes * (pass.origin - f.mean);
+    const Eigen::Vector3f w = f.axes * ray;
+    const Eigen::Vector3f& sigma = f.sigma;
+    float t = 0.0F;
+    if (sigma[0] <= planar * sigma[1]) {
+      // A surface patch: the ray crosses its plane (the normal coordinate changes sign)
+      // inside the patch, and the return lies well behind it.
+      const float s0 = y0[0];
+      const float s1 = y0[0] + w[0];
+      if (!(s0 * s1 < 0.0F) || std::abs(s1) < beyond * sigma[0] + tol) continue;
+      t = s0 / (s0 - s1);
+      const Eigen::Vector3f y = y0 + t * w;
+      if (std::abs(y[1]) > sqrt3 * sigma[1] - edge || std::abs(y[2]) > sqrt3 * sigma[2] - edge) {
+        continue;
+      }
+    } else {
+      // A corner or clutter: the ray goes through the Gaussian's core (closest approach
+      // in the whitened frame) and ends well beyond it.
+      const Eigen::Vector3f u0 = y0.cwiseProduct(f.inv_sigma);
+      const Eigen::Vector3f u = w.cwiseProduct(f.inv_sigma);
+      const float uu = u.squaredNorm();
+      if (!(uu > 0.0F)) continue;
+      t = -u0.dot(u) / uu;
+      if ((u0 + t * u).squaredNorm() > max_d2 || (1.0F - t) * std::sqrt(uu) < beyond) continue;
+    }
+    if (t < pass.t_enter - slack || t > pass.t_exit + slack) continue;  // not in this voxel
+    crossing = pass.origin + t * ray;
+    return true;
+  }
+  return false;
+}
+
+void ChangeDetector::label_points(ScanDetection& d) const {
+  const std::size_t n = d.cloud.size();
+  d.labels.assign(n, PointLabel::kUnchanged);
+  const bool vis = visibility_ != nullptr && params_.use_visibility;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3f& p = d.cloud.positions[i];
+    PointLabel& label = d.labels[i];
+    if (d.scores.spatial_status[i] == ScoreStatus::kInvalidPoint) {
+      label = PointLabel::kInvalid;
+      continue;
+    }
+    if (d.scores.spatial_status[i] == ScoreStatus::kNoModel) ++d.stats.no_model;
+    if (spatially_flagged(d.scores, i, params_.spatial_threshold)) {
+      if (within_tolerance(p)) {
+        ++d.stats.within_tolerance;
+      } else {
+        // A point unexplained by the model: new where the reference saw the space, no
+        // evidence where it never looked.
+        bool unseen = false;
+        if (vis) {
+          const std::optional<CellIndex> v = visibility_->voxel_of(p);
+          const VoxelCounts counts = v ? visibility_->counts(*v) : VoxelCounts{};
+          const SpaceState state = v ? visibility_->state(*v) : SpaceState::kUnseen;
+          unseen = state == SpaceState::kUnseen ||
+                   (state == SpaceState::kOccupied &&
+                    behind_reference_surface(p, direction_bins_mean(counts.hit_directions)));
+          for (int k = 0; k < 6 && !unseen && params_.unseen_neighbour_is_unknown; ++k) {
+            CellIndex face = *v;
+            (k / 2 == 0 ? face.x : k / 2 == 1 ? face.y : face.z) += (k % 2 == 0) ? 1 : -1;
+            unseen = visibility_->state(face) == SpaceState::kUnseen;
+          }
+        }
+        label = unseen ? PointLabel::kUnknown : PointLabel::kAppeared;
+        continue;
+      }
+    }
+    // Sec. V-B: the colour of a spatially explained point.
+    if (d.scores.colour_status[i] == ScoreStatus::kScored &&
+        d.scores.colour[i] >= params_.colour_threshold) {
+      label = PointLabel::kColour;
+    }
+  }
+}
+
+void ChangeDetector::find_disappeared(ScanDetection& d) const {
+  if (visibility_ == nullptr || !params_.use_visibility) return;
+  struct Crossing {
+    std::uint64_t voxel;
+    Eigen::Vector3f point;
+    Eigen::Vector3f ray_end;
+  };
+  std::vector<Crossing> crossings;
+  const VisibilityMap::PassFilter filter = [&](const RayPass& pass) {
+    Eigen::Vector3f x;
+    if (!confirm_pass(pass, x)) return false;
+    crossings.push_back({pack(pass.voxel), x, pass.end});
+    return true;
+  };
+  const DisappearedResult r =
+      visibility_->disappeared(d.origin, d.cloud.positions, params_.disappeared, filter);
+  d.stats.candidate_passes = r.candidate_passes;
+  d.stats.rejected_direction = r.rejected_direction;
+  d.stats.rejected_by_ndt = r.rejected_by_caller;
+  d.stats.passed_voxels = r.voxels.size();
+
+  // A voxel is disappeared when the confirmed passes dominate what the current scan saw
+  // of it: current returns inside it mean the surface is (partly) still there.
+  FlatCellMap<float> accepted;
+  bool inserted = false;
+  for (const PassedVoxel& v : r.voxels) {
+    const double share = static_cast<double>(v.passes) / (v.passes + v.current_hits);
+    if (v.passes >= params_.disappeared_min_passes && share >= params_.disappeared_min_fraction) {
+      accepted.find_or_insert(pack(v.voxel), static_cast<float>(share), inserted);
+      d.disappeared_voxels.push_back(v.voxel);
+    }
+  }
+  d.stats.disappeared_voxels = d.disappeared_voxels.size();
+
+  // The crossing points of accepted voxels, and the ray ends seen through them.
+  PointCloud& out = d.disappeared_points;
+  std::vector<float> score;
+  FlatCellMap<std::uint8_t> seen_through;
+  const auto inv_ray_cell = static_cast<float>(1.0 / visibility_->params().ray_dedupe_m);
+  const bool deduped = visibility_->params().ray_dedupe_m > 0.0;
+  for (const Crossing& c : crossings) {
+    const float* s = accepted.find(c.voxel);
+    if (s == nullptr) continue;
+    out.push_back(c.point);
+    score.push_back(*s);
+    if (deduped) {
+      const std::optional<CellIndex> e = ndt_detail::cell_of(c.ray_end, inv_ray_cell);
+      if (e) seen_through.find_or_insert(pack(*e), 1, inserted);
+    }
+  }
+  out.add_field(kSpatialScoreField).values = std::move(score);
+  out.add_field(kLabelField, static_cast<float>(PointLabel::kDisappeared));
+  if (!deduped) return;
+  for (std::size_t i = 0; i < d.cloud.size(); ++i) {
+    if (d.labels[i] != PointLabel::kUnchanged) continue;
+    const std::optional<CellIndex> e = ndt_detail::cell_of(d.cloud.positions[i], inv_ray_cell);
+    if (e && seen_through.find(pack(*e)) != nullptr) d.labels[i] = PointLabel::kDisappeared;
+  }
+}
+
+void ChangeDetector::build_regions(ScanDetection& d, const Scan& scan) const {
+  struct Member {
+    Eigen::Vector3f p;
+    float score;  // of the member's own kind
+    RegionKind kind;
+  };
+  // Connected cells of the members; a region takes the kind most of its members have.
+  const auto make_regions = [&](const std::vector<Member>& members, double cell_m,
+                                std::size_t min_cells, std::size_t min_points) {
+    const auto inv = static_cast<float>(1.0 / cell_m);
+    std::vector<CellIndex> cells;
+    std::vector<std::uint32_t> cell_of_member(members.size());
+    FlatCellMap<std::uint32_t> index(members.size() / 4 + 16);
+    bool inserted = false;
+    for (std::size_t i = 0; i < members.size(); ++i) {
+      const CellIndex c = *ndt_detail::cell_of(members[i].p, inv);
+      cell_of_member[i] =
+          index.find_or_insert(pack(c), static_cast<std::uint32_t>(cells.size()), inserted);
+      if (inserted) cells.push_back(c);
+    }
+    std::size_t count = 0;
+    const std::vector<std::uint32_t> component = connected_cells(cells, count);
+    std::vector<std::vector<Eigen::Vector3f>> points(count);
+    std::vector<std::size_t> cell_count(count, 0);
+    std::vector<std::array<std::size_t, kRegionKindCount>> kinds(count);
+    std::vector<double> sum(count, 0.0);
+    std::vector<float> max(count, 0.0F);
+    for (std::uint32_t k : component) ++cell_count[k];
+    for (std::size_t i = 0; i < members.size(); ++i) {
+      const std::uint32_t k = component[cell_of_member[i]];
+      points[k].push_back(members[i].p);
+      ++kinds[k][static_cast<std::size_t>(members[i].kind)];
+      sum[k] += static_cast<double>(members[i].score);
+      max[k] = std::max(max[k], members[i].score);
+    }
+    for (std::size_t k = 0; k < count; ++k) {
+      ChangeRegion r;
+      r.kind = static_cast<RegionKind>(std::max_element(kinds[k].begin(), kinds[k].end()) -
+                                       kinds[k].begin());
+      r.point_count = points[k].size();
+      r.box = oriented_box(points[k]);
+      if (cell_count[k] < min_cells || r.point_count < min_points ||
+          static_cast<double>(r.box.size()[0]) < params_.min_region_extent_m ||
+          static_cast<double>(r.box.size()[1]) < params_.min_region_width_m) {
+        ++d.stats.regions_dropped;
+        continue;
+      }
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (const Eigen::Vector3f& p : points[k]) c += p.cast<double>();
+      r.centroid = (c / static_cast<double>(points[k].size())).cast<float>();
+      r.mean_score = static_cast<float>(sum[k] / static_cast<double>(points[k].size()));
+      r.max_score = max[k];
+      r.seen_by.push_back(d.scan_id);
+      r.points = capped(points[k], params_.max_region_points);
+      add_evidence(r, scan, d.T_model_robot);
+      d.regions.push_back(std::move(r));
+    }
+  };
+
+  // Appeared and colour points cluster together: the foot of a new object lies within
+  // the registration tolerance of the floor and is flagged by its colour only, yet it is
+  // the same change.
+  std::vector<Member> flagged;
+  for (std::size_t i = 0; i < d.cloud.size(); ++i) {
+    if (d.labels[i] == PointLabel::kAppeared) {
+      // No model near: as different as can be.
+      const float s =
+          d.scores.spatial_status[i] == ScoreStatus::kScored ? d.scores.spatial[i] : 1.0F;
+      flagged.push_back({d.cloud.positions[i], s, RegionKind::kAppeared});
+    } else if (d.labels[i] == PointLabel::kColour) {
+      flagged.push_back({d.cloud.positions[i], d.scores.colour[i], RegionKind::kColour});
+    }
+  }
+  make_regions(flagged, params_.cluster_cell_m, 1, params_.min_region_points);
+  if (!d.disappeared_points.empty()) {
+    std::vector<Member> gone;
+    const ScalarField* s = d.disappeared_points.field(kSpatialScoreField);
+    for (std::size_t i = 0; i < d.disappeared_points.size(); ++i) {
+      gone.push_back({d.disappeared_points.positions[i], s->values[i], RegionKind::kDisappeared});
+    }
+    make_regions(gone, params_.cluster_cell_m, params_.min_disappeared_cells, 1);
+  }
+}
+
+ScanDetection ChangeDetector::detect(const Scan& scan, const Transform& T_model_robot) const {
+  ScanDetection d;
+  d.scan_id = scan.id;
+  d.T_model_robot = T_model_robot;
+  d.origin = (T_model_robot * scan.sensor_origin).cast<float>();
+  d.cloud = transformed(scan.points, T_model_robot);
+  d.stats.points = d.cloud.size();
+
+  // Sec. IV-B: colours normalised as the model's were, for the score only; the
+  // difference cloud keeps the camera's colours.
+  PointCloud normalised;
+  normalised.positions = d.cloud.positions;
+  normalised.colours = d.cloud.colours;
+  normalised.colour_valid = d.cloud.colour_valid;
+  normalise_illumination(normalised, params_.illumination);
+  d.scores = model_.query(normalised, query_);  // Sec. V-A, V-B
+
+  label_points(d);
+  find_disappeared(d);
+  for (PointLabel l : d.labels) ++d.stats.labels[static_cast<std::size_t>(l)];
+
+  // The scan's own fields (e.g. the simulator's object ids) stay; the scores join them.
+  // A point with no model near scores 1 in the cloud (as different as can be).
+  std::vector<float>& spatial = d.cloud.add_field(kSpatialScoreField).values;
+  spatial = d.scores.spatial;
+  for (std::size_t i = 0; i < spatial.size(); ++i) {
+    if (d.scores.spatial_status[i] == ScoreStatus::kNoModel) spatial[i] = 1.0F;
+  }
+  d.cloud.add_field(kColourScoreField).values = d.scores.colour;
+  std::vector<float>& labels = d.cloud.add_field(kLabelField).values;
+  for (std::size_t i = 0; i < d.labels.size(); ++i) labels[i] = static_cast<float>(d.labels[i]);
+
+  build_regions(d, scan);
+
+  // Ray ends for fusion: one per small cell and label.
+  const auto inv = static_cast<float>(1.0 / kRayCellM);
+  std::array<FlatCellMap<std::uint8_t>, kPointLabelCount> seen;
+  bool inserted = false;
+  for (std::size_t i = 0; i < d.cloud.size(); ++i) {
+    if (d.labels[i] == PointLabel::kInvalid) continue;
+    const std::optional<CellIndex> c = ndt_detail::cell_of(d.cloud.positions[i], inv);
+    if (!c) continue;
+    seen[static_cast<std::size_t>(d.labels[i])].find_or_insert(pack(*c), 1, inserted);
+    if (inserted) d.rays.push_back({d.cloud.positions[i], d.labels[i]});
+  }
+  return d;
+}
+
+}  // namespace patrol

@@ -1,0 +1,220 @@
+#pragma once
+
+// Detection of one patrol scan (paper Sec. V, and DESIGN.md Sec. 3 beyond it): the
+// registered scan in the model frame, colours normalised (Sec. IV-B), every point scored
+// spatially (Eq. 6) and in colour (Eq. 7) against the Colour 3D-NDT, labelled with the
+// visibility map's help, disappeared reference surfaces found along the current rays,
+// and the high-difference points and cells grouped into change regions with image
+// evidence.
+
+#include <Eigen/Core>
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/camera/pinhole_camera.hpp"
+#include "core/cloud/point_cloud.hpp"
+#include "core/cloud/transform.hpp"
+#include "core/colour/illumination.hpp"
+#include "core/detection/change_region.hpp"
+#include "core/ndt/colour_ndt.hpp"
+#include "core/scan/scan.hpp"
+#include "core/visibility/visibility_map.hpp"
+
+namespace patrol {
+
+/// Thresholds and sizes of detection. Defaults were chosen on the simulated evaluation
+/// (docs/detection.md gives the measurements); the paper gives none (it shows scores
+/// only, Fig. 8).
+struct DetectionParams {
+  /// Colour normalisation of the current scan: must be the one the model was built with.
+  IlluminationParams illumination;
+  /// The NDT query; nullopt: the model's own defaults.
+  std::optional<NdtQueryParams> query;
+
+  /// A point whose spatial score (Sec. V-A, 1 - exp(-d^2)) reaches this is spatially
+  /// different: d >= 2.1 standard deviations outside the Gaussian's support.
+  float spatial_threshold = 0.99F;
+  /// A spatially explained point whose colour score (Sec. V-B) reaches this has another
+  /// colour: d >= 2.1 colour standard deviations (>= ~6 RGB units past the cell's spread).
+  float colour_threshold = 0.99F;
+  /// A spatially different point within this distance of the support of a reference
+  /// Gaussian is taken as unchanged, metres: registration error (up to ~0.5 deg, i.e.
+  /// 4 cm at 5 m) moves whole surfaces by more than the 1 cm the NDT resolves. 0: off
+  /// (the paper).
+  double registration_tolerance_m = 0.04;
+
+  /// Use the visibility map (when the detector has one): "unknown" for points in space
+  /// the reference never saw, and disappeared surfaces. Off: the paper, where an
+  /// unexplained point is a change wherever it is.
+  bool use_visibility = true;
+  /// A spatially unexplained point in an occupied voxel lying behind the nearest planar
+  /// reference Gaussian, as the reference saw it (on the side away from the directions
+  /// its hits came from), by more than this is unknown, metres: a voxel holding a thin
+  /// wall is occupied by its front face and says nothing about its back.
+  double behind_surface_m = 0.03;
+  /// A spatially unexplained point in a seen voxel with a never-seen face neighbour is
+  /// unknown too: free space is known at voxel resolution only, and rays that passed a
+  /// corner a few centimetres behind it make a voxel free that also holds a surface the
+  /// reference never saw (the back of a partition next to its end).
+  bool unseen_neighbour_is_unknown = true;
+  /// Which voxel passes are candidates (see VisibilityMap::disappeared).
+  DisappearedParams disappeared;
+  /// A candidate pass is confirmed against the reference NDT Gaussians of the voxel's
+  /// cell. A planar one (smallest standard deviation below `planar_ratio` times the middle
+  /// one) is a surface patch: the ray must cross its plane inside the patch (sqrt(3)
+  /// sigma along each in-plane axis, a uniform patch's half-width, shrunk by
+  /// pass_edge_margin_m so that a slightly misregistered ray past an object's edge does
+  /// not count) and its return must lie beyond the plane by pass_min_penetration_sigma
+  /// normal deviations plus registration_tolerance_m: a ray ending on the surface, or
+  /// grazing it, does not pass through it.
+  double planar_ratio = 0.25;
+  /// The in-plane shrink of a patch for the crossing test, metres.
+  double pass_edge_margin_m = 0.02;
+  /// A volumetric Gaussian (a corner the splitting left whole, clutter) is passed when
+  /// the ray comes within this many standard deviations of its mean (Mahalanobis) ...
+  double pass_max_mahalanobis = 1.5;
+  /// ... and its return lies this many deviations beyond (both kinds).
+  double pass_min_penetration_sigma = 4.0;
+  /// A voxel is disappeared when confirmed passes make at least this share of the
+  /// current rays that pass or end in it: a surface partly still there stops most rays.
+  double disappeared_min_fraction = 0.6;
+  /// ... and at least this many confirmed passes.
+  std::uint32_t disappeared_min_passes = 1;
+
+  /// Clustering: high-difference points (and disappeared cells) are grouped by connected
+  /// cells of this edge (26-neighbourhood), metres: two points up to ~1.7 cells apart join.
+  double cluster_cell_m = 0.1;
+  /// Regions of appeared or colour points with fewer members are dropped.
+  std::size_t min_region_points = 25;
+  /// Disappeared regions with fewer cells are dropped.
+  std::size_t min_disappeared_cells = 3;
+  /// Regions whose largest extent is below this are dropped, metres.
+  double min_region_extent_m = 0.05;
+  /// Regions whose second largest extent is below this are dropped, metres: a line of
+  /// points (a scan line across an edge, a corner seen past) is an artefact; every real
+  /// change has some extent in two directions.
+  double min_region_width_m = 0.03;
+  /// Member points kept per region for fusion and drawing.
+  std::size_t max_region_points = 4000;
+
+  /// Evidence crops: margin around the projected box, as a fraction of its size ...
+  double crop_margin = 0.25;
+  /// ... and the smallest crop side, pixels.
+  int min_crop_px = 64;
+};
+
+/// A reference camera image with its pose in the model frame, for evidence crops.
+struct ReferenceView {
+  std::string scan_id;
+  int image_index = 0;
+  cv::Mat bgr;
+  PinholeCamera camera;
+  Transform T_model_camera = Transform::Identity();
+};
+
+/// One deduplicated current ray end with its label, for fusion (which poses saw what).
+struct LabelledRay {
+  Eigen::Vector3f end;
+  PointLabel label = PointLabel::kUnchanged;
+};
+
+/// Counts of one detection.
+struct DetectionStats {
+  std::size_t points = 0;
+  std::array<std::size_t, kPointLabelCount> labels{};  ///< per PointLabel
+  std::size_t no_model = 0;          ///< points with no Gaussian near (NDT kNoModel)
+  std::size_t within_tolerance = 0;  ///< spatially flagged but within the tolerance
+  std::size_t candidate_passes = 0;  ///< visibility: passes through occupied voxels
+  std::size_t rejected_direction = 0;
+  std::size_t rejected_by_ndt = 0;     ///< passes the NDT confirmation refused
+  std::size_t passed_voxels = 0;       ///< voxels with a confirmed pass
+  std::size_t disappeared_voxels = 0;  ///< ... meeting disappeared_min_fraction
+  std::size_t regions_dropped = 0;     ///< clusters below the minimum sizes
+};
+
+/// The detection of one scan.
+struct ScanDetection {
+  std::string scan_id;
+  Transform T_model_robot = Transform::Identity();
+  Eigen::Vector3f origin = Eigen::Vector3f::Zero();  ///< sensor origin, model frame
+  /// The scan's points in the model frame with their original colours, and fields
+  /// "scalar_spatial", "scalar_colour" (NaN where not scored) and "scalar_label"
+  /// (PointLabel) for the difference cloud.
+  PointCloud cloud;
+  std::vector<PointLabel> labels;  ///< one per point of `cloud`
+  NdtScores scores;                ///< one per point of `cloud`
+  /// Where current rays crossed vanished reference surfaces (model frame), with
+  /// "scalar_spatial" (the cell's pass share) and "scalar_label" = kDisappeared.
+  PointCloud disappeared_points;
+  /// The disappeared voxels (visibility map cells).
+  std::vector<CellIndex> disappeared_voxels;
+  std::vector<ChangeRegion> regions;
+  std::vector<LabelledRay> rays;  ///< deduplicated ends with labels, for fusion
+  DetectionStats stats;
+};
+
+/// The field names of the difference cloud.
+inline constexpr const char* kSpatialScoreField = "scalar_spatial";
+inline constexpr const char* kColourScoreField = "scalar_colour";
+inline constexpr const char* kLabelField = "scalar_label";
+
+/// Detects changes in patrol scans against one reference model. Holds references to the
+/// model and the visibility map, which must outlive it. detect() is const and may run
+/// concurrently.
+class ChangeDetector {
+ public:
+  /// `visibility` null: no visibility reasoning (the paper). Throws std::invalid_argument
+  /// naming a parameter that makes no sense.
+  ChangeDetector(const ColourNdt& model, const VisibilityMap* visibility,
+                 std::vector<ReferenceView> views, const DetectionParams& params = {});
+
+  const DetectionParams& params() const { return params_; }
+  std::span<const ReferenceView> views() const { return views_; }
+
+  /// Detects changes in `scan` (robot frame) registered at T_model_robot.
+  ScanDetection detect(const Scan& scan, const Transform& T_model_robot) const;
+
+  /// Fills the evidence crops of `region` from the images of `scan` (at T_model_robot)
+  /// and the reference views.
+  void add_evidence(ChangeRegion& region, const Scan& scan, const Transform& T_model_robot) const;
+
+ private:
+  // A Gaussian in its principal frame: rows of `axes` are the eigenvectors (ascending
+  // eigenvalues), sigma their standard deviations, half_width the support (ColourNdt's
+  // kOutsideSupport).
+  struct Frame {
+    Eigen::Vector3f mean;
+    Eigen::Matrix3f axes;
+    Eigen::Vector3f sigma;
+    Eigen::Vector3f inv_sigma;
+    Eigen::Vector3f half_width;
+  };
+
+  bool within_tolerance(const Eigen::Vector3f& p) const;
+  // True when `p` lies behind the nearest planar Gaussian as the reference saw it, with
+  // `seen_along` the mean direction of the reference hits around it.
+  bool behind_reference_surface(const Eigen::Vector3f& p, const Eigen::Vector3f& seen_along) const;
+  // The NDT confirmation of a visibility pass; on success `crossing` is where the ray
+  // comes closest to the reference surface.
+  bool confirm_pass(const RayPass& pass, Eigen::Vector3f& crossing) const;
+  void label_points(ScanDetection& d) const;
+  void find_disappeared(ScanDetection& d) const;
+  void build_regions(ScanDetection& d, const Scan& scan) const;
+
+  const ColourNdt& model_;
+  const VisibilityMap* visibility_;
+  std::vector<ReferenceView> views_;
+  DetectionParams params_;
+  NdtQueryParams query_;
+  std::vector<Frame> frames_;  // per model Gaussian
+};
+
+/// Throws std::invalid_argument naming the first parameter that makes no sense.
+void validate(const DetectionParams& params);
+
+}  // namespace patrol

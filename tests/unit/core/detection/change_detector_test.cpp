@@ -1,0 +1,273 @@
+#include "core/detection/change_detector.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <map>
+#include <tuple>
+
+#include "core/detection/cell_clusters.hpp"
+#include "tests/unit/core/detection/detection_scene.hpp"
+
+namespace patrol {
+namespace {
+
+using namespace detection_test;
+
+bool near_box(const Eigen::Vector3f& p, const Eigen::AlignedBox3d& box, double margin) {
+  return box.exteriorDistance(p.cast<double>()) <= margin;
+}
+
+std::vector<const ChangeRegion*> regions_near(const ScanDetection& d,
+                                              const Eigen::AlignedBox3d& box, double margin) {
+  std::vector<const ChangeRegion*> out;
+  for (const ChangeRegion& r : d.regions) {
+    if (near_box(r.centroid, box, margin)) out.push_back(&r);
+  }
+  return out;
+}
+
+std::size_t count_label(const ScanDetection& d, std::span<const std::size_t> idx, PointLabel l) {
+  return static_cast<std::size_t>(
+      std::count_if(idx.begin(), idx.end(), [&](std::size_t i) { return d.labels[i] == l; }));
+}
+
+TEST(ChangeDetector, UnchangedRoomFromANewPoseHasNoRegions) {
+  const Scan s = make_scan(reference_room(), kPoseC, "C", 9);
+  const ScanDetection d = detector().detect(s, kPoseC.T_model_robot());
+  EXPECT_TRUE(d.regions.empty()) << d.regions.size() << " regions, first "
+                                 << to_string(d.regions.front().kind) << " at "
+                                 << d.regions.front().centroid.transpose();
+  // Points flagged at all: a fraction of a percent (noise at cell edges, sparse cells).
+  const std::size_t flagged = d.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)] +
+                              d.stats.labels[static_cast<std::size_t>(PointLabel::kColour)];
+  EXPECT_LT(static_cast<double>(flagged), 0.005 * static_cast<double>(d.stats.points));
+  // A few isolated voxels at edges pass the confirmation; the region minimum (3 connected
+  // cells) absorbs them.
+  EXPECT_LT(d.disappeared_voxels.size(), 10U);
+}
+
+TEST(ChangeDetector, AddedBoxAppears) {
+  const Patrol& p = patrol();
+  for (const ScanDetection* d : {&p.da, &p.db}) {
+    const Scan& scan = d == &p.da ? p.a : p.b;
+    const auto idx = points_of(scan, p.room, "added_box");
+    ASSERT_GT(idx.size(), 100U);
+    // Every box point is flagged: appeared, except its foot (the bottom 4 cm, within the
+    // registration tolerance of the floor) which is flagged by its colour.
+    const std::size_t appeared = count_label(*d, idx, PointLabel::kAppeared);
+    EXPECT_EQ(appeared + count_label(*d, idx, PointLabel::kColour), idx.size());
+    EXPECT_GT(appeared, idx.size() * 9 / 10);
+    const auto found = regions_near(*d, kAddedBox, 0.05);
+    ASSERT_EQ(found.size(), 1U) << d->scan_id;
+    const ChangeRegion& r = *found.front();
+    EXPECT_EQ(r.kind, RegionKind::kAppeared);
+    EXPECT_EQ(r.point_count, idx.size());
+    // The box is 0.4 x 0.3 x 0.5 m; a view sees two or three faces, whose oriented box
+    // spans the full diagonal extent at most (0.71 m) and the height at least.
+    EXPECT_GT(r.box.size().maxCoeff(), 0.45F);
+    EXPECT_LT(r.box.size().maxCoeff(), 0.75F);
+    EXPECT_NEAR(r.max_score, 1.0F, 1e-6F);
+    EXPECT_EQ(r.seen_by, std::vector<std::string>{d->scan_id});
+  }
+}
+
+TEST(ChangeDetector, RemovedBoxDisappears) {
+  const Patrol& p = patrol();
+  for (const ScanDetection* d : {&p.da, &p.db}) {
+    const auto found = regions_near(*d, kRemovedBox, 0.1);
+    ASSERT_FALSE(found.empty()) << d->scan_id;
+    std::size_t disappeared = 0;
+    for (const ChangeRegion* r : found) {
+      // Nothing appeared there: the floor under the box was never seen (unknown).
+      EXPECT_EQ(r->kind, RegionKind::kDisappeared) << d->scan_id;
+      disappeared += r->kind == RegionKind::kDisappeared ? 1U : 0U;
+      // The crossings lie on the old box's faces.
+      for (const Eigen::Vector3f& q : r->points) EXPECT_TRUE(near_box(q, kRemovedBox, 0.1));
+    }
+    EXPECT_EQ(disappeared, 1U) << d->scan_id;
+    // The only disappeared region anywhere.
+    std::size_t all = 0;
+    for (const ChangeRegion& r : d->regions) all += r.kind == RegionKind::kDisappeared ? 1U : 0U;
+    EXPECT_EQ(all, 1U) << d->scan_id;
+  }
+}
+
+TEST(ChangeDetector, RecolouredPatchIsColour) {
+  const Patrol& p = patrol();
+  const ScanDetection& d = p.da;
+  std::vector<std::size_t> patch;
+  for (std::size_t i = 0; i < d.cloud.size(); ++i) {
+    const Eigen::Vector3d q = d.cloud.positions[i].cast<double>();
+    // Inside the patch by 3 cm (colour bleeds across its edge within a cell).
+    if (kPatch.exteriorDistance(q) == 0.0 && q.y() > kPatch.min().y() + 0.03 &&
+        q.y() < kPatch.max().y() - 0.03 && q.z() > kPatch.min().z() + 0.03 &&
+        q.z() < kPatch.max().z() - 0.03) {
+      patch.push_back(i);
+    }
+  }
+  ASSERT_GT(patch.size(), 200U);
+  EXPECT_GE(count_label(d, patch, PointLabel::kColour), patch.size() * 95 / 100);
+  EXPECT_EQ(count_label(d, patch, PointLabel::kAppeared), 0U);
+  const auto found = regions_near(d, kPatch, 0.05);
+  ASSERT_EQ(found.size(), 1U);
+  EXPECT_EQ(found.front()->kind, RegionKind::kColour);
+  // 1.0 x 0.8 m, flat against the wall.
+  EXPECT_NEAR(found.front()->box.size()[0], 1.0F, 0.1F);
+  EXPECT_NEAR(found.front()->box.size()[1], 0.8F, 0.1F);
+  EXPECT_LT(found.front()->box.size()[2], 0.05F);
+}
+
+TEST(ChangeDetector, NeverObservedSpaceIsUnknownAndNeverARegion) {
+  const Patrol& p = patrol();
+  const ScanDetection& d = p.da;
+  const auto idx = points_of(p.a, p.room, "niche_thing");
+  ASSERT_GT(idx.size(), 50U);
+  EXPECT_EQ(count_label(d, idx, PointLabel::kUnknown), idx.size());
+  const Eigen::AlignedBox3d niche(Eigen::Vector3d(4.7, 0.0, 0.0), Eigen::Vector3d(6.0, 1.2, 2.8));
+  for (const ChangeRegion& r : d.regions) {
+    EXPECT_FALSE(near_box(r.centroid, niche, 0.0))
+        << to_string(r.kind) << " at " << r.centroid.transpose();
+  }
+  // Without visibility (the paper), the same object is a change.
+  DetectionParams paper;
+  paper.use_visibility = false;
+  const ScanDetection blind = detector(paper, false).detect(p.a, kPoseA.T_model_robot());
+  EXPECT_EQ(count_label(blind, idx, PointLabel::kAppeared), idx.size());
+  const Eigen::Vector3f thing = kNicheThing.center().cast<float>();
+  EXPECT_TRUE(std::any_of(blind.regions.begin(), blind.regions.end(),
+                          [&](const ChangeRegion& r) { return r.box.contains(thing, 0.05F); }));
+}
+
+TEST(ChangeDetector, RegistrationErrorWithinTheToleranceRaisesNothing) {
+  const Scan s = make_scan(reference_room(), kPoseC, "C", 9);
+  // 2 cm and 0.4 deg off: 3.5 cm at 5 m.
+  const Transform wrong =
+      kPoseC.T_model_robot() * Transform(Eigen::Translation3d(0.014, -0.014, 0.0)) *
+      Transform(Eigen::AngleAxisd(0.4 * std::numbers::pi / 180.0, Eigen::Vector3d::UnitZ()));
+  const ScanDetection d = detector().detect(s, wrong);
+  EXPECT_TRUE(d.regions.empty()) << d.regions.size();
+  // The paper's test alone (no tolerance) flags surfaces.
+  DetectionParams strict;
+  strict.registration_tolerance_m = 0.0;
+  const ScanDetection s0 = detector(strict).detect(s, wrong);
+  EXPECT_FALSE(s0.regions.empty());
+  EXPECT_GT(s0.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)],
+            10 * d.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)] + 100);
+}
+
+TEST(ChangeDetector, LabelsAndScoresFillTheDifferenceCloudFields) {
+  const ScanDetection& d = patrol().da;
+  ASSERT_EQ(d.labels.size(), d.cloud.size());
+  const ScalarField* label = d.cloud.field(kLabelField);
+  const ScalarField* spatial = d.cloud.field(kSpatialScoreField);
+  const ScalarField* colour = d.cloud.field(kColourScoreField);
+  ASSERT_NE(label, nullptr);
+  ASSERT_NE(spatial, nullptr);
+  ASSERT_NE(colour, nullptr);
+  std::array<std::size_t, kPointLabelCount> counts{};
+  for (std::size_t i = 0; i < d.cloud.size(); ++i) {
+    EXPECT_EQ(label->values[i], static_cast<float>(d.labels[i]));
+    ++counts[static_cast<std::size_t>(d.labels[i])];
+    if (d.labels[i] == PointLabel::kAppeared) {
+      EXPECT_GE(spatial->values[i], 0.99F);
+    }
+  }
+  EXPECT_EQ(counts, d.stats.labels);
+  // The scan's own field stays.
+  EXPECT_NE(d.cloud.field("solid"), nullptr);
+  // Points seen through the removed box are labelled disappeared.
+  EXPECT_GT(d.stats.labels[static_cast<std::size_t>(PointLabel::kDisappeared)], 20U);
+  EXPECT_EQ(d.disappeared_points.size(), d.disappeared_points.field(kLabelField)->values.size());
+}
+
+TEST(ChangeDetector, EvidenceCropsShowTheRegionNowAndBefore) {
+  const Patrol& p = patrol();
+  const auto found = regions_near(p.da, kAddedBox, 0.05);
+  ASSERT_EQ(found.size(), 1U);
+  const ChangeRegion& r = *found.front();
+  ASSERT_FALSE(r.current_crop.empty());
+  EXPECT_EQ(r.current_crop.scan_id, "A");
+  // The yellow box (220, 200, 40) now: the crop is the projected oriented box of the
+  // visible faces (wider than their silhouette) plus 25% per side, so the box fills a
+  // sixth of it or more ...
+  const auto yellow_share = [](const cv::Mat& bgr) {
+    int n = 0;
+    for (int v = 0; v < bgr.rows; ++v) {
+      for (int u = 0; u < bgr.cols; ++u) {
+        const cv::Vec3b& c = bgr.at<cv::Vec3b>(v, u);
+        n += (c[2] > 180 && c[1] > 160 && c[0] < 80) ? 1 : 0;
+      }
+    }
+    return static_cast<double>(n) / (bgr.rows * bgr.cols);
+  };
+  EXPECT_GT(yellow_share(r.current_crop.bgr), 0.12);
+  // ... and none of it in the reference, taken from the most similar direction: the
+  // reference pose whose line of sight to the box is nearest A's.
+  ASSERT_FALSE(r.reference_crop.empty());
+  EXPECT_EQ(yellow_share(r.reference_crop.bgr), 0.0);
+  const Eigen::Vector3d c = r.centroid.cast<double>();
+  const Eigen::Vector3d now = c - kPoseA.sensor();
+  double best = 1e9;
+  std::string best_id;
+  for (std::size_t i = 0; i < reference_poses().size(); ++i) {
+    const Eigen::Vector3d then = c - reference_poses()[i].sensor();
+    const double angle = std::acos(now.normalized().dot(then.normalized()));
+    if (angle < best) {
+      best = angle;
+      best_id = "ref" + std::to_string(i);
+    }
+  }
+  EXPECT_EQ(r.reference_crop.scan_id, best_id);
+  EXPECT_GE(r.current_crop.rect.width, DetectionParams{}.min_crop_px);
+}
+
+TEST(OrientedBox, PrincipalAxesAndExtentsOfARotatedCuboid) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1.0F, 1.0F);
+  const Eigen::Matrix3f R =
+      Eigen::AngleAxisf(0.5F, Eigen::Vector3f(1.0F, 2.0F, 3.0F).normalized()).toRotationMatrix();
+  const Eigen::Vector3f half(0.6F, 0.3F, 0.1F);
+  const Eigen::Vector3f centre(1.0F, 2.0F, 3.0F);
+  std::vector<Eigen::Vector3f> pts;
+  pts.reserve(20000);
+  for (int i = 0; i < 20000; ++i) {
+    pts.push_back(centre + R * Eigen::Vector3f(u(rng), u(rng), u(rng)).cwiseProduct(half));
+  }
+  const OrientedBox b = oriented_box(pts);
+  // 20000 uniform points reach within ~1e-4 of each face; PCA axes of a 6:3:1 box are
+  // determined to ~1e-2 rad by that many samples.
+  EXPECT_NEAR(b.half_extents.x(), 0.6F, 0.01F);
+  EXPECT_NEAR(b.half_extents.y(), 0.3F, 0.01F);
+  EXPECT_NEAR(b.half_extents.z(), 0.1F, 0.01F);
+  EXPECT_LT((b.centre - centre).norm(), 0.01F);
+  for (int k = 0; k < 3; ++k) EXPECT_GT(std::abs(b.axes.col(k).dot(R.col(k))), 0.999F);
+  EXPECT_NEAR(b.axes.determinant(), 1.0F, 1e-5F);
+  for (const Eigen::Vector3f& p : pts) EXPECT_TRUE(b.contains(p, 1e-5F));
+  EXPECT_EQ(oriented_box({}).half_extents, Eigen::Vector3f::Zero());
+}
+
+TEST(ConnectedCells, TwentySixNeighboursJoinAndGapsSeparate) {
+  const std::vector<CellIndex> cells{{0, 0, 0}, {1, 1, 1}, {5, 0, 0}, {2, 2, 2},
+                                     {7, 0, 0}, {6, 0, 0}, {3, 3, 4}};
+  std::size_t n = 0;
+  const std::vector<std::uint32_t> c = connected_cells(cells, n);
+  EXPECT_EQ(n, 3U);
+  EXPECT_EQ(c, (std::vector<std::uint32_t>{0, 0, 1, 0, 1, 1, 2}));
+}
+
+TEST(DetectionParamsValidation, NamesTheBadParameter) {
+  DetectionParams p;
+  p.spatial_threshold = 1.0F;
+  try {
+    detector(p);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("spatial_threshold"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace patrol
