@@ -89,8 +89,12 @@ ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visi
 }
 
 bool ChangeDetector::within_tolerance(const Eigen::Vector3f& p) const {
-  const double tol = params_.registration_tolerance_m;
-  if (tol <= 0.0) return false;
+  if (params_.registration_tolerance_m <= 0.0) return false;
+  // On top of the query's own allowance for sensor noise beyond the support.
+  const double noise = query_.distance == ScoreDistance::kOutsideSupport
+                           ? query_.support_tolerance * model_.params().spatial_noise_sigma
+                           : 0.0;
+  const double tol = params_.registration_tolerance_m + noise;
   const std::optional<CellIndex> c = model_.cell_of(p);
   if (!c) return false;
   const auto tol2 = static_cast<float>(tol * tol);

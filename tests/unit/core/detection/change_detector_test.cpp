@@ -55,11 +55,12 @@ TEST(ChangeDetector, AddedBoxAppears) {
     const Scan& scan = d == &p.da ? p.a : p.b;
     const auto idx = points_of(scan, p.room, "added_box");
     ASSERT_GT(idx.size(), 100U);
-    // Every box point is flagged: appeared, except its foot (the bottom 4 cm, within the
-    // registration tolerance of the floor) which is flagged by its colour.
+    // Every box point is flagged: appeared, except its foot (the bottom 6 cm of 50: the
+    // registration tolerance plus the NDT's noise allowance above the floor), which is
+    // flagged by its colour.
     const std::size_t appeared = count_label(*d, idx, PointLabel::kAppeared);
     EXPECT_EQ(appeared + count_label(*d, idx, PointLabel::kColour), idx.size());
-    EXPECT_GT(appeared, idx.size() * 9 / 10);
+    EXPECT_GT(appeared, idx.size() * 8 / 10);
     const auto found = regions_near(*d, kAddedBox, 0.05);
     ASSERT_EQ(found.size(), 1U) << d->scan_id;
     const ChangeRegion& r = *found.front();
@@ -143,19 +144,19 @@ TEST(ChangeDetector, NeverObservedSpaceIsUnknownAndNeverARegion) {
 
 TEST(ChangeDetector, RegistrationErrorWithinTheToleranceRaisesNothing) {
   const Scan s = make_scan(reference_room(), kPoseC, "C", 9);
-  // 2 cm and 0.4 deg off: 3.5 cm at 5 m.
+  // 3 cm and 0.25 deg off: up to 5 cm on the far walls, beyond the NDT query's own 2 cm
+  // support tolerance (2 noise sigmas), within it plus registration_tolerance_m.
   const Transform wrong =
-      kPoseC.T_model_robot() * Transform(Eigen::Translation3d(0.014, -0.014, 0.0)) *
-      Transform(Eigen::AngleAxisd(0.4 * std::numbers::pi / 180.0, Eigen::Vector3d::UnitZ()));
+      kPoseC.T_model_robot() * Transform(Eigen::Translation3d(0.021, -0.021, 0.0)) *
+      Transform(Eigen::AngleAxisd(0.25 * std::numbers::pi / 180.0, Eigen::Vector3d::UnitZ()));
   const ScanDetection d = detector().detect(s, wrong);
   EXPECT_TRUE(d.regions.empty()) << d.regions.size();
   // The paper's test alone (no tolerance) flags surfaces.
   DetectionParams strict;
   strict.registration_tolerance_m = 0.0;
   const ScanDetection s0 = detector(strict).detect(s, wrong);
+  EXPECT_LT(d.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)], 10U);
   EXPECT_FALSE(s0.regions.empty());
-  EXPECT_GT(s0.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)],
-            10 * d.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)] + 100);
 }
 
 TEST(ChangeDetector, LabelsAndScoresFillTheDifferenceCloudFields) {
