@@ -23,3 +23,8 @@ if(PCL_FOUND)
 else()
   message(STATUS "bench_ndt: PCL not found, peer cases disabled")
 endif()
+
+# bench_detection: visibility map build cost and bytes, detection of one scan
+# (docs/visibility.md, docs/detection.md).
+add_executable(bench_detection bench_detection.cpp)
+target_link_libraries(bench_detection PRIVATE patrol_core benchmark::benchmark patrol_warnings)

@@ -15,7 +15,7 @@
 #include "core/ndt/colour_ndt.hpp"
 #include "core/scan/scan.hpp"
 #include "core/visibility/visibility_map.hpp"
-#include "tests/unit/core/synthetic_room.hpp"
+#include "tests/support/synthetic_room.hpp"
 
 namespace patrol::detection_test {
 

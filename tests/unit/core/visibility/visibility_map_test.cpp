@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "core/visibility/voxel_traversal.hpp"
-#include "tests/unit/core/synthetic_room.hpp"
+#include "tests/support/synthetic_room.hpp"
 
 namespace patrol {
 namespace {

@@ -114,20 +114,20 @@ inline Room shell(const Eigen::Vector3d& size) {
   return r;
 }
 
-/// A spherical scan from `origin` (world frame): azimuth all round, elevation
-/// [el_min, el_max], both in steps of `step_deg`; range noise N(0, noise_m) along the
-/// ray. Returns the points in the world frame, coloured, with a field "solid" (the id
-/// of the solid hit).
-inline PointCloud scan(const Room& room, const Eigen::Vector3d& origin, double step_deg,
-                       double noise_m, std::uint32_t seed, double el_min_deg = -50.0,
-                       double el_max_deg = 40.0) {
+/// A spherical scan from `origin` (world frame): azimuth all round in steps of
+/// `az_step_deg`, elevation [el_min, el_max] in steps of `el_step_deg`; range noise
+/// N(0, noise_m) along the ray. Returns the points in the world frame, coloured, with a
+/// field "solid" (the id of the solid hit).
+inline PointCloud scan_grid(const Room& room, const Eigen::Vector3d& origin, double az_step_deg,
+                            double el_step_deg, double noise_m, std::uint32_t seed,
+                            double el_min_deg, double el_max_deg) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> gauss(0.0, 1.0);
   PointCloud cloud;
   std::vector<float> ids;
   const double deg = std::numbers::pi / 180.0;
-  for (double el = el_min_deg; el <= el_max_deg + 1e-9; el += step_deg) {
-    for (double az = -180.0; az < 180.0 - 1e-9; az += step_deg) {
+  for (double el = el_min_deg; el <= el_max_deg + 1e-9; el += el_step_deg) {
+    for (double az = -180.0; az < 180.0 - 1e-9; az += az_step_deg) {
       const Eigen::Vector3d dir(std::cos(el * deg) * std::cos(az * deg),
                                 std::cos(el * deg) * std::sin(az * deg), std::sin(el * deg));
       const std::optional<Hit> h = room.cast(origin, dir);
@@ -139,6 +139,13 @@ inline PointCloud scan(const Room& room, const Eigen::Vector3d& origin, double s
   }
   cloud.add_field("solid").values = std::move(ids);
   return cloud;
+}
+
+/// scan_grid with the same step in azimuth and elevation.
+inline PointCloud scan(const Room& room, const Eigen::Vector3d& origin, double step_deg,
+                       double noise_m, std::uint32_t seed, double el_min_deg = -50.0,
+                       double el_max_deg = 40.0) {
+  return scan_grid(room, origin, step_deg, step_deg, noise_m, seed, el_min_deg, el_max_deg);
 }
 
 /// The image a pinhole camera at T_world_camera (OpenCV optical frame) sees: BGR, one
