@@ -34,3 +34,8 @@ target_link_libraries(sim_preview PRIVATE patrol_sim opencv_imgcodecs patrol_war
 add_executable(sim_scene_check sim_scene_check.cpp)
 target_link_libraries(sim_scene_check PRIVATE patrol_sim opencv_features2d opencv_imgcodecs
   patrol_warnings)
+
+# bench_detection: visibility map build cost and bytes, detection of one scan
+# (docs/visibility.md, docs/detection.md).
+add_executable(bench_detection bench_detection.cpp)
+target_link_libraries(bench_detection PRIVATE patrol_core benchmark::benchmark patrol_warnings)
