@@ -59,6 +59,15 @@ std::vector<RangePixel> project_points(const PointCloud& points_robot, const Sca
   return out;
 }
 
+cv::Mat compact_descriptors(const cv::Mat& d) {
+  if (d.empty() || d.type() != CV_32F) return d;
+  cv::Mat bytes;
+  d.convertTo(bytes, CV_8U);  // rounds and saturates
+  cv::Mat back;
+  bytes.convertTo(back, CV_32F);
+  return cv::norm(back, d, cv::NORM_INF) == 0.0 ? bytes : d;
+}
+
 namespace {
 
 /// The RGB-D depth at a keypoint: the median of the nearest surface's readings in the
@@ -87,9 +96,19 @@ std::optional<double> rgbd_depth(const cv::Mat& depth_m, const cv::Point2f& pt,
 
 ScanFeatures extract_features(const Scan& scan, const FeatureParams& params) {
   validate_scan(scan);
+  if (params.sift_max_width_px < 0 || params.max_features_per_scan < 0) {
+    throw std::invalid_argument(
+        "FeatureParams: sift_max_width_px and max_features_per_scan "
+        "must not be negative");
+  }
+  const int per_image =
+      params.max_features_per_scan == 0
+          ? 0
+          : (params.max_features_per_scan + static_cast<int>(scan.images.size()) - 1) /
+                static_cast<int>(scan.images.size());
   cv::Ptr<cv::SIFT> sift =
-      cv::SIFT::create(params.max_features_per_image, params.octave_layers,
-                       params.contrast_threshold, params.edge_threshold, params.sigma);
+      cv::SIFT::create(per_image, params.octave_layers, params.contrast_threshold,
+                       params.edge_threshold, params.sigma);
   ScanFeatures out;
   out.scan_id = scan.id;
   std::vector<cv::Mat> blocks;
@@ -97,9 +116,21 @@ ScanFeatures extract_features(const Scan& scan, const FeatureParams& params) {
     const ScanImage& im = scan.images[k];
     cv::Mat grey;
     cv::cvtColor(im.bgr, grey, cv::COLOR_BGR2GRAY);
+    const double scale = params.sift_max_width_px > 0 && grey.cols > params.sift_max_width_px
+                             ? static_cast<double>(params.sift_max_width_px) / grey.cols
+                             : 1.0;
+    if (scale != 1.0) cv::resize(grey, grey, {}, scale, scale, cv::INTER_AREA);
     std::vector<cv::KeyPoint> kps;
     cv::Mat desc;
     sift->detectAndCompute(grey, cv::noArray(), kps, desc);
+    if (scale != 1.0) {
+      // Pixel centres: resized pixel i covers full pixels [i/s, (i+1)/s).
+      const auto inv = static_cast<float>(1.0 / scale);
+      for (auto& kp : kps) {
+        kp.pt = {(kp.pt.x + 0.5F) * inv - 0.5F, (kp.pt.y + 0.5F) * inv - 0.5F};
+        kp.size *= inv;
+      }
+    }
     if (kps.empty()) continue;
     blocks.push_back(desc);
 
@@ -128,9 +159,11 @@ ScanFeatures extract_features(const Scan& scan, const FeatureParams& params) {
     }
   }
   if (blocks.empty()) {
-    out.descriptors.create(0, 128, CV_32F);
+    out.descriptors.create(0, 128, CV_8U);
   } else {
-    cv::vconcat(blocks, out.descriptors);
+    cv::Mat all;
+    cv::vconcat(blocks, all);
+    out.descriptors = compact_descriptors(all);
   }
   return out;
 }

@@ -36,7 +36,17 @@ void validate_scan(const Scan& scan);
 
 struct FeatureParams {
   // SIFT (Lowe), OpenCV's defaults, which are Lowe's.
-  int max_features_per_image = 0;    ///< 0 = all keypoints SIFT finds
+  /// At most this many keypoints per scan, shared evenly by its images, the strongest of
+  /// each image by DoG response (0: all SIFT finds). Not in the paper: the seven 1280x960
+  /// images of a scan of a textured room give ~50 000, matching cost grows with the count,
+  /// and a few hundred correspondences already fix the pose (docs/registration.md).
+  int max_features_per_scan = 7000;
+  /// Images wider than this are reduced (area averaging) to this width before SIFT, the
+  /// keypoints mapped back to full-image pixels (0: never). OpenCV's SIFT doubles its input
+  /// first (Lowe's octave -1), so halving a 1280x960 image is SIFT from octave 0 of the
+  /// full image: a quarter of the work, only the finest scale lost; the keypoint positions
+  /// stay sub-pixel (docs/registration.md measures both). Pixels.
+  int sift_max_width_px = 640;
   int octave_layers = 3;             ///< scales per octave
   double contrast_threshold = 0.04;  ///< DoG contrast threshold (image units 0..1)
   double edge_threshold = 10.0;      ///< principal curvature ratio
@@ -59,7 +69,9 @@ struct FeatureParams {
 /// support) its 3D position in the robot frame.
 struct ScanFeatures {
   std::string scan_id;
-  cv::Mat descriptors;                     ///< CV_32F, n x 128 (SIFT)
+  /// n x 128 (SIFT): CV_8U when every entry is an integer 0..255 (OpenCV's SIFT rounds
+  /// them so; a quarter of the memory, exactly), else CV_32F.
+  cv::Mat descriptors;
   std::vector<Eigen::Vector2f> pixels;     ///< keypoint position in its image, pixels
   std::vector<std::uint16_t> image_index;  ///< index into Scan::images
   std::vector<Eigen::Vector3f> positions;  ///< robot frame, metres; valid if has_position
@@ -74,6 +86,9 @@ struct ScanFeatures {
 /// projected into the image (params.depth.method, PLIC by default). Throws
 /// InvalidScanError for a malformed scan.
 ScanFeatures extract_features(const Scan& scan, const FeatureParams& params = {});
+
+/// `d` as CV_8U if that holds every entry exactly (integers 0..255), else `d` unchanged.
+cv::Mat compact_descriptors(const cv::Mat& d);
 
 /// The scan's points projected into `image` as range pixels (camera-frame depth); points
 /// behind the camera or outside the image are dropped.

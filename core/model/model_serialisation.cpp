@@ -2,6 +2,7 @@
 
 #include "core/model/model_serialisation.hpp"
 
+#include <cassert>
 #include <cmath>
 #include <cstring>
 
@@ -42,27 +43,18 @@ Transform read_transform(ByteReader& rd, const std::string& what) {
 void write_features(ByteWriter& w, const ScanFeatures& f) {
   w.str(f.scan_id);
   w.u64(f.size());
-  const cv::Mat& d = f.descriptors;
-  // OpenCV's SIFT rounds its descriptor entries to 0..255 even in CV_32F; then one byte
-  // each holds them exactly (a quarter of the size). Any other descriptor stays float.
-  bool bytes = true;
-  for (int r = 0; r < d.rows && bytes; ++r) {
-    const float* row = d.ptr<float>(r);
-    for (int c = 0; c < d.cols; ++c) {
-      if (!(row[c] >= 0.0F && row[c] <= 255.0F && std::floor(row[c]) == row[c])) {
-        bytes = false;
-        break;
-      }
-    }
-  }
+  // Descriptors that are bytes (OpenCV's SIFT, see compact_descriptors) stay bytes; any
+  // other descriptor is written as f32.
+  const cv::Mat d = compact_descriptors(f.descriptors);
+  assert(d.rows == 0 || d.cols == kDescriptorLength);
+  const bool bytes = d.type() == CV_8U;
   w.u8(static_cast<std::uint8_t>(bytes ? DescriptorEncoding::kU8 : DescriptorEncoding::kF32));
   for (int r = 0; r < d.rows; ++r) {
-    const float* row = d.ptr<float>(r);
     for (int c = 0; c < d.cols; ++c) {
       if (bytes) {
-        w.u8(static_cast<std::uint8_t>(row[c]));
+        w.u8(d.at<std::uint8_t>(r, c));
       } else {
-        w.f32(row[c]);
+        w.f32(d.at<float>(r, c));
       }
     }
   }
@@ -87,12 +79,19 @@ ScanFeatures read_features(ByteReader& rd, const std::string& who) {
       kDescriptorLength * (encoding == DescriptorEncoding::kU8 ? 1 : 4) + 4 + 4 + 2 + 1 + 12;
   if (n > rd.remaining() / per_row) invalid(who + ": keypoint count exceeds the payload");
   const auto rows = static_cast<int>(n);
-  f.descriptors.create(rows, kDescriptorLength, CV_32F);
-  for (int r = 0; r < rows; ++r) {
-    float* row = f.descriptors.ptr<float>(r);
-    for (int c = 0; c < kDescriptorLength; ++c) {
-      row[c] = encoding == DescriptorEncoding::kU8 ? static_cast<float>(rd.u8()) : rd.f32();
-      if (!std::isfinite(row[c])) invalid(who + ": descriptor not finite");
+  if (encoding == DescriptorEncoding::kU8) {
+    f.descriptors.create(rows, kDescriptorLength, CV_8U);
+    const std::span<const std::uint8_t> raw =
+        rd.raw(static_cast<std::size_t>(rows) * kDescriptorLength);
+    if (rows > 0) std::memcpy(f.descriptors.data, raw.data(), raw.size());
+  } else {
+    f.descriptors.create(rows, kDescriptorLength, CV_32F);
+    for (int r = 0; r < rows; ++r) {
+      float* row = f.descriptors.ptr<float>(r);
+      for (int c = 0; c < kDescriptorLength; ++c) {
+        row[c] = rd.f32();
+        if (!std::isfinite(row[c])) invalid(who + ": descriptor not finite");
+      }
     }
   }
   f.pixels.resize(n);
@@ -214,13 +213,34 @@ ModelScanInfo read_info(ByteReader& rd, const std::string& who) {
   return s;
 }
 
+void write_match(ByteWriter& w, const MatchParams& m) {
+  w.f64(m.ratio);
+  w.u8(m.approximate ? 1 : 0);
+  w.i32(m.approximate_from_rows);
+  w.i32(m.kd_trees);
+  w.i32(m.checks);
+  w.u32(m.seed);
+}
+
+MatchParams read_match(ByteReader& rd) {
+  MatchParams m;
+  m.ratio = rd.f64();
+  m.approximate = rd.u8() != 0;
+  m.approximate_from_rows = rd.i32();
+  m.kd_trees = rd.i32();
+  m.checks = rd.i32();
+  m.seed = rd.u32();
+  return m;
+}
+
 void write_settings(ByteWriter& w, const ModelSettings& s) {
   const FeatureParams& f = s.features;
-  w.i32(f.max_features_per_image);
+  w.i32(f.max_features_per_scan);
   w.i32(f.octave_layers);
   w.f64(f.contrast_threshold);
   w.f64(f.edge_threshold);
   w.f64(f.sigma);
+  w.i32(f.sift_max_width_px);
   w.u8(static_cast<std::uint8_t>(f.depth.method));
   w.f64(f.depth.max_support_radius_px);
   w.f64(f.depth.colour_variance_floor);
@@ -236,17 +256,19 @@ void write_settings(ByteWriter& w, const ModelSettings& s) {
   w.i32(x.neighbours);
   w.u64(x.shortlist);
   w.u32(x.seed);
-  w.f64(x.match.ratio);
+  w.i32(x.max_indexed_per_scan);
+  write_match(w, x.match);
 }
 
 ModelSettings read_settings(ByteReader& rd) {
   ModelSettings s;
   FeatureParams& f = s.features;
-  f.max_features_per_image = rd.i32();
+  f.max_features_per_scan = rd.i32();
   f.octave_layers = rd.i32();
   f.contrast_threshold = rd.f64();
   f.edge_threshold = rd.f64();
   f.sigma = rd.f64();
+  f.sift_max_width_px = rd.i32();
   const std::uint8_t method = rd.u8();
   if (method > static_cast<std::uint8_t>(DepthInterpolation::kPlic)) {
     invalid("settings: unknown depth interpolation " + std::to_string(method));
@@ -270,10 +292,13 @@ ModelSettings read_settings(ByteReader& rd) {
   x.neighbours = rd.i32();
   x.shortlist = rd.u64();
   x.seed = rd.u32();
-  x.match.ratio = rd.f64();
-  if (f.octave_layers < 1 || !(f.contrast_threshold >= 0.0) || !(f.sigma > 0.0) ||
-      f.rgbd_window_radius_px < 0 || x.kd_trees < 1 || x.checks < 1 || x.neighbours < 1 ||
-      x.shortlist < 1 || !(x.match.ratio > 0.0 && x.match.ratio <= 1.0)) {
+  x.max_indexed_per_scan = rd.i32();
+  x.match = read_match(rd);
+  if (f.sift_max_width_px < 0 || f.max_features_per_scan < 0 || x.max_indexed_per_scan < 0 ||
+      x.match.kd_trees < 1 || x.match.checks < 1 || f.octave_layers < 1 ||
+      !(f.contrast_threshold >= 0.0) || !(f.sigma > 0.0) || f.rgbd_window_radius_px < 0 ||
+      x.kd_trees < 1 || x.checks < 1 || x.neighbours < 1 || x.shortlist < 1 ||
+      !(x.match.ratio > 0.0 && x.match.ratio <= 1.0)) {
     invalid("settings out of range");
   }
   return s;

@@ -92,17 +92,18 @@ double cloud_overlap(const PointCloud& current, const PointCloud& reference,
   return static_cast<double>(near) / static_cast<double>(tested);
 }
 
-RegistrationResult register_pair(const ScanFeatures& current, const PointCloud& current_points,
-                                 const ReferenceScan& reference, const RegistrationParams& params,
-                                 const std::optional<Transform>& prior_T_ref_current) {
+namespace {
+
+/// register_pair from the Sec. III-A matches of `current` (query) with `reference` (train).
+RegistrationResult register_matched(const ScanFeatures& current, const PointCloud& current_points,
+                                    const ReferenceScan& reference,
+                                    const std::vector<FeatureMatch>& matches,
+                                    const RegistrationParams& params,
+                                    const std::optional<Transform>& prior_T_ref_current) {
   RegistrationResult r;
   r.reference_id = reference.features.scan_id;
   RegistrationEvidence& e = r.evidence;
   const ScanFeatures& ref = reference.features;
-
-  // Sec. III-A: matches between the pooled images of both scans, and Eq. 1.
-  const std::vector<FeatureMatch> matches =
-      match_features(current.descriptors, ref.descriptors, params.match);
   e.matches = matches.size();
   e.similarity = similarity(matches.size(), current.size(), ref.size());
 
@@ -242,6 +243,18 @@ RegistrationResult register_pair(const ScanFeatures& current, const PointCloud& 
   return r;
 }
 
+}  // namespace
+
+RegistrationResult register_pair(const ScanFeatures& current, const PointCloud& current_points,
+                                 const ReferenceScan& reference, const RegistrationParams& params,
+                                 const std::optional<Transform>& prior_T_ref_current) {
+  // Sec. III-A: matches between the pooled images of both scans, and Eq. 1.
+  return register_matched(
+      current, current_points, reference,
+      match_features(current.descriptors, reference.features.descriptors, params.match), params,
+      prior_T_ref_current);
+}
+
 RegistrationResult register_to_references(const ScanFeatures& current,
                                           const PointCloud& current_points,
                                           std::span<const ReferenceScan> references,
@@ -254,16 +267,22 @@ RegistrationResult register_to_references(const ScanFeatures& current,
     return r;
   }
   // Sec. III-B: the reference scan of highest similarity is S_r*.
-  std::vector<ScanCandidate> ranked = index.rank(current.descriptors);
-  if (ranked.empty()) {
+  SimilarityRanking ranked = index.rank_with_matches(current.descriptors);
+  if (ranked.candidates.empty()) {
     RegistrationResult r;
     fail(r, RegistrationFailure::kTooFewMatches, "the scan has no visual features");
     return r;
   }
-  const std::size_t best = ranked.front().reference;
-  RegistrationResult r = register_pair(current, current_points, references[best], params);
+  const std::size_t best = ranked.candidates.front().reference;
+  // The filter's matches with S_r* are the registration's, unless it matched otherwise.
+  if (!(index.params().match == params.match)) {
+    ranked.best_matches =
+        match_features(current.descriptors, references[best].features.descriptors, params.match);
+  }
+  RegistrationResult r = register_matched(current, current_points, references[best],
+                                          ranked.best_matches, params, std::nullopt);
   r.reference = best;
-  r.candidates = std::move(ranked);
+  r.candidates = std::move(ranked.candidates);
   return r;
 }
 

@@ -101,18 +101,27 @@ nlohmann::json number_or_null(const std::vector<double>& v, double x) {
 
 int model_build(const std::vector<std::string>& args) {
   double contrast = FeatureParams{}.contrast_threshold;
+  int max_features = FeatureParams{}.max_features_per_scan;
+  int max_width = FeatureParams{}.sift_max_width_px;
   po::options_description opt("options");
   opt.add_options()("dataset", po::value<std::string>()->required(), "recorded tour (dataset)")(
       "out", po::value<std::string>()->required(), "model file to write")(
       "json", po::value<std::string>(), "also write the tour's placement and drift as JSON")(
       "sift-contrast", po::value(&contrast),
-      "SIFT contrast threshold (default 0.04, Lowe's; small images may want 0.02)");
+      "SIFT contrast threshold (default 0.04, Lowe's; small images may want 0.02)")(
+      "max-features", po::value(&max_features),
+      "keep at most N SIFT keypoints per scan, the strongest of each image (default 7000; 0: all)")(
+      "sift-max-width", po::value(&max_width),
+      "reduce wider images to this width before SIFT (default 640; 0: never)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
-             "patrolctl model build --dataset DIR --out MODEL [--json OUT] [--sift-contrast C]")) {
+             "patrolctl model build --dataset DIR --out MODEL [--json OUT] [--sift-contrast C] "
+             "[--max-features N] [--sift-max-width W]")) {
     return 0;
   }
   if (!(contrast > 0.0)) throw UsageError("--sift-contrast: must be positive");
+  if (max_features < 0) throw UsageError("--max-features: must not be negative");
+  if (max_width < 0) throw UsageError("--sift-max-width: must not be negative");
   const std::string dir = option(vm, "dataset");
   const std::string out = option(vm, "out");
   const std::string json_out = option(vm, "json");
@@ -122,6 +131,8 @@ int model_build(const std::vector<std::string>& args) {
   const auto t_all = Clock::now();
   ModelBuildParams params;
   params.features.contrast_threshold = contrast;
+  params.features.max_features_per_scan = max_features;
+  params.features.sift_max_width_px = max_width;
   ReferenceModelBuilder builder(params);
   Progress progress("building", static_cast<int>(reader.size()));
   nlohmann::json steps = nlohmann::json::array();

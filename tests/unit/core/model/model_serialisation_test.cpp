@@ -106,16 +106,17 @@ TEST(ModelSerialisation, CorruptionIsNamed) {
   b.push_back(0);
   EXPECT_EQ(error_of(b), Kind::kInvalid);  // trailing byte
   // A payload whose scan count lies, with a valid checksum: the reader must not run off.
-  // The count follows the settings: 4 + 4 + 8 * 3 + 1 + 8 * 2 + 4 + 8 * 2 + 1 + 8 * 2 +
-  // 4 * 3 + 8 + 4 + 8 = 118 bytes into the payload.
+  // The count follows the settings (docs/model-format.md): 4 + 4 + 8 * 3 + 4 + 1 + 8 * 2 +
+  // 4 + 8 * 2 + 1 + 8 * 2 + 4 * 3 + 8 + 4 + 4 + (8 + 1 + 4 * 3 + 4) = 143 bytes in.
+  constexpr std::size_t kSettings = 143;
   b = good;
-  b[20 + 118] = 0xFF;
-  b[20 + 118 + 1] = 0xFF;
+  b[20 + kSettings] = 0xFF;
+  b[20 + kSettings + 1] = 0xFF;
   EXPECT_EQ(error_of(with_crc(b)), Kind::kInvalid);
   // The first scan's placement byte set to an unknown value.
   b = good;
   const std::size_t id_len = model().info(0).id.size();
-  const std::size_t placement = 20 + 118 + 8 + 4 + id_len + 96 + 24 + 96 + 1 + 96;
+  const std::size_t placement = 20 + kSettings + 8 + 4 + id_len + 96 + 24 + 96 + 1 + 96;
   ASSERT_LE(b[placement], 2);
   b[placement] = 7;
   EXPECT_EQ(error_of(with_crc(b)), Kind::kInvalid);

@@ -2,7 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <opencv2/core.hpp>
+#include <random>
 
 namespace patrol {
 namespace {
@@ -48,6 +51,43 @@ TEST(Matching, OneToOneKeepsTheBestCandidate) {
   EXPECT_EQ(m[0].train, 0);
   EXPECT_EQ(m[1].query, 2);
   EXPECT_EQ(m[1].train, 1);
+}
+
+TEST(Matching, ApproximateNeighboursFindNearlyAllExactMatches) {
+  // 3000 SIFT-like train descriptors; 1500 queries: 1000 noisy copies of train rows (noise
+  // 10% of the norm, so the ratio test passes) and 500 unrelated rows.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0.0F, 1.0F);
+  std::normal_distribution<float> g(0.0F, 1.0F);
+  const auto random_rows = [&](int n) {
+    cv::Mat d(n, 128, CV_32F);
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < 128; ++j) d.at<float>(i, j) = u(rng);
+      cv::normalize(d.row(i), d.row(i), 512.0);
+    }
+    return d;
+  };
+  const cv::Mat train = random_rows(3000);
+  cv::Mat query;
+  for (int i = 0; i < 1000; ++i) {
+    cv::Mat row = train.row(3 * i).clone();
+    for (int j = 0; j < 128; ++j) row.at<float>(0, j) += 0.1F * 512.0F / std::sqrt(128.0F) * g(rng);
+    query.push_back(row);
+  }
+  query.push_back(random_rows(500));
+  MatchParams exact;
+  exact.approximate = false;
+  const auto e = match_features(query, train, exact);
+  const auto a = match_features(query, train);  // default: kd-trees above 256 train rows
+  std::size_t right = 0;
+  for (const auto& m : a) right += m.query < 1000 && m.train == 3 * m.query;
+  std::printf("exact %zu matches, approximate %zu, of them right %zu\n", e.size(), a.size(), right);
+  EXPECT_GT(e.size(), 950U);  // nearly every copy passes the 0.6 ratio
+  // The trees miss few (they visit 64 leaves): at least 90% of the exact matches, and
+  // every approximate match is a right one (none of the 500 unrelated rows passes).
+  EXPECT_GE(right, e.size() * 9 / 10);
+  EXPECT_EQ(right, a.size());
+  EXPECT_EQ(match_features(query, train).size(), a.size());  // deterministic
 }
 
 TEST(Matching, SimilarityIsEquationOne) {
