@@ -6,8 +6,11 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <limits>
 #include <optional>
 #include <span>
 #include <stdexcept>
@@ -53,10 +56,10 @@ struct NdtScores {
   void resize(std::size_t n);
 };
 
-/// Scores of one point.
+/// Scores of one point; NaN wherever the status is not kScored.
 struct NdtPointScore {
-  float spatial = 0.0F;
-  float colour = 0.0F;
+  float spatial = std::numeric_limits<float>::quiet_NaN();
+  float colour = std::numeric_limits<float>::quiet_NaN();
   ScoreStatus spatial_status = ScoreStatus::kNoModel;
   ScoreStatus colour_status = ScoreStatus::kNoModel;
 };
@@ -76,7 +79,7 @@ class NdtFormatError : public std::runtime_error {
 class ColourNdt {
  public:
   /// The byte format version serialise() writes and deserialise() reads.
-  static constexpr std::uint32_t kFormatVersion = 1;
+  static constexpr std::uint32_t kFormatVersion = 2;
 
   ColourNdt() : ColourNdt(NdtParams{}, {}) {}
 
@@ -121,44 +124,38 @@ class ColourNdt {
   ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians);
 
  private:
-  // One side (spatial or colour) of a Gaussian in the form the query wants: principal
-  // axes as rows, 1/eigenvalue, support half-width per axis (see ScoreDistance).
-  struct Component {
-    Eigen::Vector3f mean;
-    Eigen::Matrix3f axes;
-    Eigen::Vector3f inv_lambda;
-    Eigen::Vector3f half_width;
-  };
-  struct QueryGaussian {
-    Component spatial;
-    Component colour;
-    bool has_colour = false;
-  };
-  // A cell that holds Gaussians or neighbours one that does: its candidates are
-  // candidates_[offset, offset + own) in the cell itself, then up to `all` with the
-  // neighbours'.
-  struct QueryCell {
-    std::uint32_t offset = 0;
-    std::uint32_t own = 0;
-    std::uint32_t all = 0;
-  };
+  // The Gaussians gaussians_[first, first + count) of one cell.
   struct CellRange {
     std::uint32_t first = 0;
     std::uint32_t count = 0;
+    std::uint32_t bound = 0;  // the cell's entry in cell_bounds_
   };
+  // The candidate Gaussians of a query point: the own cell's range first (if any).
+  struct Candidates {
+    std::array<CellRange, 27> ranges;
+    int count = 0;
+  };
+  // Up to one SIMD width of query points that share their candidates (colour_ndt.cpp).
+  struct Batch;
 
-  static Component make_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
-                                  double floor_variance);
-  NdtPointScore score_in(const Eigen::Vector3f& p, const Rgb* colour, const QueryCell* cell,
-                         const NdtQueryParams& q) const;
-  const QueryCell* find_query_cell(const Eigen::Vector3f& p) const;
+  // corner: bit k set when the point is in the upper half of its cell along axis k.
+  void gather(const CellIndex& cell, int corner, NeighbourCandidates mode, Candidates& out) const;
+  // Scores the points of `batch` against `c` (at least one candidate).
+  void score_batch(Batch& batch, const Candidates& c, const NdtQueryParams& q) const;
+  template <bool kSupport>
+  void score_batch(Batch& batch, const Candidates& c, float tolerance) const;
 
   NdtParams params_;
   std::vector<NdtGaussian> gaussians_;
-  std::vector<QueryGaussian> query_gaussians_;
-  std::vector<std::uint32_t> candidates_;
+  // The query's form of each Gaussian's spatial and colour parts (colour_ndt.cpp,
+  // Component), every value repeated across the SIMD width so that the kernel loads
+  // instead of broadcasting; colour only meaningful where coloured_.
+  std::vector<float, Eigen::aligned_allocator<float>> spatial_lanes_;
+  std::vector<float, Eigen::aligned_allocator<float>> colour_lanes_;
+  std::vector<std::uint8_t> coloured_;
+  // Per cell, a box around its Gaussians' supports for pruning whole neighbour cells.
+  std::vector<float, Eigen::aligned_allocator<float>> cell_bounds_;
   ndt_detail::FlatCellMap<CellRange> cells_;
-  ndt_detail::FlatCellMap<QueryCell> query_cells_;
   std::size_t cell_count_ = 0;
   bool has_colour_ = false;
   float inv_cell_size_ = 2.0F;
@@ -185,11 +182,20 @@ struct NdtBuildResult {
   NdtBuildStats stats;
 };
 
+/// Runs task(i) for every i in [0, count) and returns when all have run, in any order
+/// and possibly concurrently: the caller's thread pool, since core starts no threads.
+using NdtTaskRunner =
+    std::function<void(std::size_t count, const std::function<void(std::size_t)>& task)>;
+
 /// Builds the Colour 3D-NDT of `cloud` (positions in the model frame; colours already
 /// normalised by the caller, see normalise_illumination). Points with colour_valid 0
 /// count spatially but not in colour statistics. Throws std::invalid_argument for
 /// parameters that make no sense.
 NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params = {});
+/// The same, its work split into tasks that `run` may run concurrently. The model is bit
+/// for bit the one of the sequential build, however the tasks are scheduled.
+NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params,
+                                const NdtTaskRunner& run);
 
 /// Throws std::invalid_argument naming the first parameter that makes no sense.
 void validate(const NdtParams& params);

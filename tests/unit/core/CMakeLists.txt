@@ -2,7 +2,7 @@ patrol_unit_test(test_point_cloud cloud/point_cloud_test.cpp LIBS patrol_core)
 patrol_unit_test(test_ply cloud/ply_test.cpp LIBS patrol_core)
 patrol_unit_test(test_illumination colour/illumination_test.cpp LIBS patrol_core)
 patrol_unit_test(test_pinhole_camera camera/pinhole_camera_test.cpp LIBS patrol_core)
-patrol_unit_test(test_ndt_build ndt/ndt_build_test.cpp LIBS patrol_core)
+patrol_unit_test(test_ndt_build ndt/ndt_build_test.cpp LIBS patrol_core Threads::Threads)
 patrol_unit_test(test_colour_ndt ndt/colour_ndt_test.cpp LIBS patrol_core)
 patrol_unit_test(test_ndt_serialisation ndt/ndt_serialisation_test.cpp LIBS patrol_core Boost::headers)
 patrol_unit_test(test_depth_interpolation depth/depth_interpolation_test.cpp LIBS patrol_core)
@@ -21,3 +21,9 @@ patrol_unit_test(test_model_builder model/model_builder_test.cpp
   LIBS patrol_core opencv_imgcodecs)
 patrol_unit_test(test_model_serialisation model/model_serialisation_test.cpp
   LIBS patrol_core opencv_imgcodecs)
+patrol_unit_test(test_raw_scan scan/raw_scan_test.cpp LIBS patrol_core)
+patrol_unit_test(test_calibration scan/calibration_test.cpp LIBS patrol_core)
+patrol_unit_test(test_colourise scan/colourise_test.cpp LIBS patrol_core)
+patrol_unit_test(test_visibility_map visibility/visibility_map_test.cpp LIBS patrol_core)
+patrol_unit_test(test_detection detection/change_detector_test.cpp detection/fusion_test.cpp
+  detection/report_test.cpp LIBS patrol_core)
