@@ -306,6 +306,23 @@ ModelSettings read_settings(ByteReader& rd) {
 
 }  // namespace
 
+std::vector<std::uint8_t> serialise_features(const ScanFeatures& features) {
+  ByteWriter w;
+  write_features(w, features);
+  return std::move(w.bytes);
+}
+
+ScanFeatures deserialise_features(std::span<const std::uint8_t> bytes) {
+  try {
+    ByteReader rd(bytes);
+    ScanFeatures f = read_features(rd, "features");
+    if (rd.remaining() != 0) invalid("features: trailing bytes");
+    return f;
+  } catch (const ByteUnderflow& e) {
+    invalid(std::string("features: bytes end inside a record: ") + e.what());
+  }
+}
+
 std::vector<std::uint8_t> serialise_model(const ReferenceModel& model) {
   ByteWriter w;
   write_settings(w, model.settings());

@@ -88,6 +88,17 @@ TEST(ModelSerialisation, RoundTripIsExact) {
               m.ndt().gaussians().size());
 }
 
+TEST(ModelSerialisation, FeaturesAloneRoundTrip) {
+  const ScanFeatures& f = model().scans()[1].features;
+  const std::vector<std::uint8_t> bytes = serialise_features(f);
+  const ScanFeatures back = deserialise_features(bytes);
+  EXPECT_EQ(serialise_features(back), bytes);
+  EXPECT_EQ(back.scan_id, f.scan_id);
+  EXPECT_EQ(back.positions, f.positions);
+  EXPECT_EQ(back.has_position, f.has_position);
+  EXPECT_THROW(deserialise_features(std::span(bytes).first(bytes.size() - 1)), ModelFormatError);
+}
+
 TEST(ModelSerialisation, CorruptionIsNamed) {
   const std::vector<std::uint8_t> good = serialise_model(model());
   using Kind = ModelFormatError::Kind;
