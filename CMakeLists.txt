@@ -10,6 +10,16 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(PATROL_WERROR "Treat compiler warnings as errors (CI sets this)" OFF)
 option(PATROL_BUILD_TESTS "Build the unit and integration tests" ON)
 option(PATROL_BUILD_BENCH "Build the Google Benchmark programs in bench/" ON)
+option(PATROL_CCACHE "Compile through ccache when it is installed" ON)
+
+# A clean clone rebuilds every object; ccache keeps that to the files that changed since the
+# last build on this machine, whichever folder the clone is in (paths hashed relative to the
+# source folder, the working directory not hashed).
+find_program(PATROL_CCACHE_PROGRAM ccache)
+if(PATROL_CCACHE AND PATROL_CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR}
+    CCACHE_NOHASHDIR=true ${PATROL_CCACHE_PROGRAM})
+endif()
 
 # Every dependency is a Debian 12 package; scripts/install-deps.sh installs them.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

@@ -4,7 +4,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake pkg-config
+  build-essential cmake pkg-config ccache
   libeigen3-dev libopencv-dev libboost-dev libboost-program-options-dev
   libsqlite3-dev libsqlitecpp-dev libspdlog-dev libserial-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
