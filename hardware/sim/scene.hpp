@@ -116,9 +116,12 @@ struct Scene {
   std::vector<ObjectSpec> objects;  ///< the reference world
   Lighting lighting;                ///< the reference lighting
   std::map<std::string, std::vector<RoutePose>, std::less<>> routes;
-  std::vector<Variant> variants;  ///< "reference" first (no edits), then the file's order
+  /// "reference" first (no edits), then the file's variants by name (JSON objects are
+  /// unordered; nlohmann::json iterates keys sorted).
+  std::vector<Variant> variants;
   /// Every object name of every variant, in the order that defines its stable id:
-  /// reference objects in file order, then objects added by variants.
+  /// reference objects in file order, then objects added by variants (in the order of
+  /// `variants`, then of their edits).
   std::vector<std::string> object_names;
 
   const Variant* find_variant(std::string_view variant_name) const;
