@@ -86,7 +86,7 @@ void BM_StoreModel(benchmark::State& state) {
       Database db(path);
       ModelRepository models(db);
       const auto m = models.create("bench", "{}", 0.0);
-      models.store_built(m.id, f.ndt, {}, f.scans, 1.0);
+      models.store_built(m.id, f.ndt, {}, {}, f.scans, 1.0);
       db.checkpoint();
     }
     bytes = std::filesystem::file_size(path);
@@ -104,7 +104,7 @@ void BM_LoadModel(benchmark::State& state) {
   Database db(path);
   ModelRepository models(db);
   const auto m = models.create("bench", "{}", 0.0);
-  models.store_built(m.id, f.ndt, {}, f.scans, 1.0);
+  models.store_built(m.id, f.ndt, {}, {}, f.scans, 1.0);
   // The region one stop sees: 8 m of laser range around a pose in the middle.
   const Eigen::Vector3f centre(15.0F, 9.0F, 1.0F);
   const Eigen::AlignedBox3f around(centre - Eigen::Vector3f(8, 8, 3),

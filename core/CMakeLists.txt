@@ -4,7 +4,7 @@
 add_library(patrol_core)
 target_include_directories(patrol_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(patrol_core
-  PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_features2d opencv_flann
+  PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d opencv_flann
   PRIVATE patrol_warnings)
 
 add_subdirectory(camera)

@@ -30,7 +30,7 @@ CREATE TABLE models (
 CREATE TABLE model_tiles (
   id INTEGER PRIMARY KEY,
   model_id INTEGER NOT NULL REFERENCES models(id) ON DELETE CASCADE,
-  kind TEXT NOT NULL CHECK (kind IN ('ndt', 'visibility')),
+  kind TEXT NOT NULL CHECK (kind IN ('ndt', 'visibility', 'settings')),
   bytes BLOB NOT NULL
 );
 CREATE INDEX model_tiles_by_model ON model_tiles(model_id, kind);
@@ -48,15 +48,15 @@ CREATE TABLE scans (
   raw BLOB NOT NULL
 );
 
--- The reference scans of a model: pose in the model frame and the visual features the
--- similarity filter and registration need (Sec. III).
+-- The reference scans of a model: pose in the model frame, and the record registration
+-- needs (Sec. III: what the model knows of the scan, its visual features, its kept cloud).
 CREATE TABLE model_scans (
   model_id INTEGER NOT NULL REFERENCES models(id) ON DELETE CASCADE,
   seq INTEGER NOT NULL,
   scan_id INTEGER REFERENCES scans(id) ON DELETE SET NULL,
   pose_json TEXT NOT NULL,
   sensor_origin_json TEXT NOT NULL,
-  features BLOB NOT NULL,
+  record BLOB NOT NULL,
   PRIMARY KEY (model_id, seq)
 );
 

@@ -8,6 +8,7 @@
 #include <map>
 #include <utility>
 
+#include "core/model/model_serialisation.hpp"
 #include "storage/sql_values.hpp"
 
 namespace patrol::storage {
@@ -196,6 +197,7 @@ void ModelRepository::set_status(std::int64_t id, ModelStatus status,
 
 void ModelRepository::store_built(std::int64_t id, const ColourNdt& ndt,
                                   std::span<const std::uint8_t> visibility,
+                                  std::span<const std::uint8_t> settings,
                                   const std::vector<ReferenceScanRecord>& reference_scans,
                                   double now, const ModelStoreParams& params) {
   const double cell = ndt.params().cell_size;
@@ -236,6 +238,7 @@ void ModelRepository::store_built(std::int64_t id, const ColourNdt& ndt,
       b.exec();
     }
     insert_tile(tx, id, "visibility", visibility);
+    if (!settings.empty()) insert_tile(tx, id, "settings", settings);
 
     SQLite::Statement clear(tx, "DELETE FROM model_scans WHERE model_id = ?");
     clear.bind(1, id);
@@ -243,13 +246,13 @@ void ModelRepository::store_built(std::int64_t id, const ColourNdt& ndt,
     for (const ReferenceScanRecord& s : reference_scans) {
       SQLite::Statement q(tx,
                           "INSERT INTO model_scans(model_id, seq, scan_id, pose_json, "
-                          "sensor_origin_json, features) VALUES (?, ?, ?, ?, ?, ?)");
+                          "sensor_origin_json, record) VALUES (?, ?, ?, ?, ?, ?)");
       q.bind(1, id);
       q.bind(2, s.seq);
       bind_optional(q, 3, s.scan_id);
       q.bind(4, s.pose_json);
       q.bind(5, s.sensor_origin_json);
-      bind_blob(q, 6, s.features);
+      bind_blob(q, 6, s.record);
       q.exec();
     }
 
@@ -316,19 +319,76 @@ NdtRegion ModelRepository::load_ndt_region(std::int64_t id, const Eigen::Aligned
 }
 
 std::optional<std::vector<std::uint8_t>> ModelRepository::load_visibility(std::int64_t id) {
+  return load_tile(id, "visibility");
+}
+
+std::optional<std::vector<std::uint8_t>> ModelRepository::load_tile(std::int64_t id,
+                                                                    const char* kind) {
   return db_.read([&](SQLite::Database& c) -> std::optional<std::vector<std::uint8_t>> {
-    SQLite::Statement q(c,
-                        "SELECT bytes FROM model_tiles WHERE model_id = ? AND kind = 'visibility'");
+    SQLite::Statement q(c, "SELECT bytes FROM model_tiles WHERE model_id = ? AND kind = ?");
     q.bind(1, id);
+    q.bind(2, kind);
     if (!q.executeStep()) return std::nullopt;
     return blob_of(q.getColumn(0));
   });
 }
 
+void ModelRepository::store_model(std::int64_t id, const ReferenceModel& model,
+                                  const VisibilityMap& visibility,
+                                  std::span<const std::optional<std::int64_t>> raw_scan_ids,
+                                  double now, const ModelStoreParams& params) {
+  if (raw_scan_ids.size() != model.size()) {
+    throw std::invalid_argument("store_model: " + std::to_string(raw_scan_ids.size()) +
+                                " raw scan ids for a model of " + std::to_string(model.size()) +
+                                " reference scans");
+  }
+  std::vector<ReferenceScanRecord> records;
+  records.reserve(model.size());
+  for (std::size_t k = 0; k < model.size(); ++k) {
+    const ModelScanInfo& info = model.info(k);
+    const Eigen::Vector3d t = info.T_model_robot.translation();
+    const Eigen::Vector3d x = info.T_model_robot.linear().col(0);
+    const Eigen::Vector3d o = info.sensor_origin_model();
+    const nlohmann::json pose{
+        {"x", t.x()}, {"y", t.y()}, {"z", t.z()}, {"yaw", std::atan2(x.y(), x.x())}};
+    const nlohmann::json origin = nlohmann::json::array({{o.x(), o.y(), o.z()}});
+    records.push_back({static_cast<int>(k), raw_scan_ids[k], pose.dump(), origin.dump(),
+                       serialise_model_scan(info, model.scans()[k])});
+  }
+  store_built(id, model.ndt(), visibility.serialise(), serialise_settings(model.settings()),
+              records, now, params);
+}
+
+ReferenceModel ModelRepository::load_model(std::int64_t id) {
+  const std::optional<std::vector<std::uint8_t>> settings = load_tile(id, "settings");
+  if (!settings) {
+    db_.read([&](SQLite::Database& c) { require_model(c, id); });
+    throw StorageError(StorageErrorKind::kNotFound,
+                       "model " + std::to_string(id) +
+                           " has no reference scans for registration (not built, or stored "
+                           "as an NDT alone)");
+  }
+  ColourNdt ndt = load_ndt(id);
+  const std::vector<ReferenceScanRecord> records = reference_scans(id);
+  try {
+    std::vector<ModelScanInfo> info;
+    std::vector<ReferenceScan> scans;
+    for (const ReferenceScanRecord& r : records) {
+      ModelScan s = deserialise_model_scan(r.record);
+      info.push_back(std::move(s.info));
+      scans.push_back(std::move(s.scan));
+    }
+    return {deserialise_settings(*settings), std::move(info), std::move(scans), std::move(ndt)};
+  } catch (const ModelFormatError& e) {
+    throw StorageError(StorageErrorKind::kCorrupt,
+                       "model " + std::to_string(id) + ": stored reference scans: " + e.what());
+  }
+}
+
 std::vector<ReferenceScanRecord> ModelRepository::reference_scans(std::int64_t id) {
   return db_.read([&](SQLite::Database& c) {
     SQLite::Statement q(c,
-                        "SELECT seq, scan_id, pose_json, sensor_origin_json, features FROM "
+                        "SELECT seq, scan_id, pose_json, sensor_origin_json, record FROM "
                         "model_scans WHERE model_id = ? ORDER BY seq");
     q.bind(1, id);
     std::vector<ReferenceScanRecord> out;

@@ -9,7 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "core/model/reference_model.hpp"
 #include "core/ndt/colour_ndt.hpp"
+#include "core/visibility/visibility_map.hpp"
 #include "storage/database.hpp"
 #include "storage/page.hpp"
 
@@ -30,14 +32,14 @@ struct ModelRecord {
 };
 
 /// One reference scan of a model (Sec. III): where it was taken in the model frame and
-/// the visual features the similarity filter and registration match against. The
-/// payloads are the caller's serialised forms; storage keeps them byte for byte.
+/// what registration matches against. The payloads are the caller's serialised forms;
+/// storage keeps them byte for byte.
 struct ReferenceScanRecord {
   int seq = 0;                          ///< position in the tour, from 0
   std::optional<std::int64_t> scan_id;  ///< the raw scan in `scans`, when kept
   std::string pose_json;                ///< T_model_robot
   std::string sensor_origin_json;       ///< laser origins in the model frame
-  std::vector<std::uint8_t> features;   ///< keypoints, descriptors, 3D positions
+  std::vector<std::uint8_t> record;     ///< serialise_model_scan: info, features, kept cloud
 };
 
 /// The part of a model read for one region, and what reading it cost.
@@ -72,11 +74,25 @@ class ModelRepository {
                   double now);
 
   /// Stores a built model in one transaction: its NDT tiles and their bounds, the
-  /// visibility bytes, the reference scans, the bounds, and state `ready`. Any earlier
-  /// content of the model is replaced. Throws StorageError kNotFound for an unknown id.
+  /// visibility bytes, the settings bytes (serialise_settings), the reference scans, the
+  /// bounds, and state `ready`. Any earlier content of the model is replaced. Throws
+  /// StorageError kNotFound for an unknown id.
   void store_built(std::int64_t id, const ColourNdt& ndt, std::span<const std::uint8_t> visibility,
+                   std::span<const std::uint8_t> settings,
                    const std::vector<ReferenceScanRecord>& reference_scans, double now,
                    const ModelStoreParams& params = {});
+
+  /// store_built for a whole reference model and its visibility map; `raw_scan_ids[k]` is
+  /// the stored raw scan reference scan k came from (its images are the reference views
+  /// of the evidence), nullopt where none was kept. Throws std::invalid_argument when
+  /// the counts differ.
+  void store_model(std::int64_t id, const ReferenceModel& model, const VisibilityMap& visibility,
+                   std::span<const std::optional<std::int64_t>> raw_scan_ids, double now,
+                   const ModelStoreParams& params = {});
+  /// The model store_model was given, equal to it. StorageError kNotFound for an unknown or
+  /// unbuilt model and for one stored by store_built without settings; kCorrupt when the
+  /// stored bytes do not parse.
+  ReferenceModel load_model(std::int64_t id);
 
   /// The whole NDT, equal to what store_built was given.
   ColourNdt load_ndt(std::int64_t id);
@@ -93,6 +109,8 @@ class ModelRepository {
   void remove(std::int64_t id);
 
  private:
+  std::optional<std::vector<std::uint8_t>> load_tile(std::int64_t id, const char* kind);
+
   Database& db_;
 };
 

@@ -7,37 +7,18 @@
 #include <cstring>
 
 #include "core/serialisation/byte_io.hpp"
+#include "core/serialisation/framed_bytes.hpp"
+#include "core/serialisation/geometry_bytes.hpp"
 
 namespace patrol {
 namespace {
 
-constexpr char kMagic[4] = {'P', 'M', 'D', 'L'};
-constexpr std::size_t kHeaderSize = 4 + 4 + 8 + 4;  // magic, version, payload size, CRC
-constexpr int kDescriptorLength = 128;              // SIFT
+constexpr Magic kMagic = {'P', 'M', 'D', 'L'};
+constexpr int kDescriptorLength = 128;  // SIFT
 enum class DescriptorEncoding : std::uint8_t { kU8 = 0, kF32 = 1 };
 
 [[noreturn]] void invalid(const std::string& what) {
   throw ModelFormatError(ModelFormatError::Kind::kInvalid, "reference model: " + what);
-}
-
-void write_transform(ByteWriter& w, const Transform& T) {
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) w.f64(T.linear()(r, c));
-  }
-  for (int r = 0; r < 3; ++r) w.f64(T.translation()[r]);
-}
-
-Transform read_transform(ByteReader& rd, const std::string& what) {
-  Transform T = Transform::Identity();
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) T.linear()(r, c) = rd.f64();
-  }
-  for (int r = 0; r < 3; ++r) T.translation()[r] = rd.f64();
-  const Eigen::Matrix3d R = T.linear();
-  if (!T.matrix().allFinite() || !(R.transpose() * R).isIdentity(1e-6) || R.determinant() < 0.0) {
-    invalid(what + " is not a rigid transform");
-  }
-  return T;
 }
 
 void write_features(ByteWriter& w, const ScanFeatures& f) {
@@ -111,42 +92,6 @@ ScanFeatures read_features(ByteReader& rd, const std::string& who) {
     }
   }
   return f;
-}
-
-void write_cloud(ByteWriter& w, const PointCloud& c) {
-  w.u64(c.size());
-  w.u8(c.has_colour() ? 1 : 0);
-  for (const auto& p : c.positions) {
-    for (int a = 0; a < 3; ++a) w.f32(p[a]);
-  }
-  if (!c.has_colour()) return;
-  for (std::size_t i = 0; i < c.size(); ++i) {
-    w.u8(c.colours[i].r);
-    w.u8(c.colours[i].g);
-    w.u8(c.colours[i].b);
-    w.u8(c.colour_valid[i]);
-  }
-}
-
-PointCloud read_cloud(ByteReader& rd, const std::string& who) {
-  PointCloud c;
-  const std::uint64_t n = rd.u64();
-  const bool colour = rd.u8() != 0;
-  if (n > rd.remaining() / (colour ? 16 : 12)) invalid(who + ": point count exceeds the payload");
-  c.positions.resize(n);
-  for (auto& p : c.positions) {
-    for (int a = 0; a < 3; ++a) p[a] = rd.f32();
-    if (!p.allFinite()) invalid(who + ": point not finite");
-  }
-  if (colour) {
-    c.colours.resize(n);
-    c.colour_valid.resize(n);
-    for (std::size_t i = 0; i < n; ++i) {
-      c.colours[i] = {rd.u8(), rd.u8(), rd.u8()};
-      c.colour_valid[i] = rd.u8();
-    }
-  }
-  return c;
 }
 
 void write_info(ByteWriter& w, const ModelScanInfo& s) {
@@ -304,23 +249,57 @@ ModelSettings read_settings(ByteReader& rd) {
   return s;
 }
 
+// Runs a reader over its whole span, turning the reading errors into ModelFormatError.
+template <typename Read>
+auto read_all(std::span<const std::uint8_t> bytes, const std::string& who, Read read) {
+  try {
+    ByteReader rd(bytes);
+    auto out = read(rd);
+    if (rd.remaining() != 0) invalid(who + ": trailing bytes");
+    return out;
+  } catch (const ByteUnderflow& e) {
+    invalid(who + ": bytes end inside a record (a count lies): " + e.what());
+  } catch (const InvalidBytes& e) {
+    invalid(e.what());
+  }
+}
+
+ModelScan read_model_scan(ByteReader& rd, const std::string& who) {
+  ModelScan out;
+  out.info = read_info(rd, who);
+  out.scan.features = read_features(rd, who);
+  out.scan.points = read_cloud(rd, who);
+  return out;
+}
+
+void write_model_scan(ByteWriter& w, const ModelScanInfo& info, const ReferenceScan& scan) {
+  write_info(w, info);
+  write_features(w, scan.features);
+  write_cloud(w, scan.points);
+}
+
 }  // namespace
 
-std::vector<std::uint8_t> serialise_features(const ScanFeatures& features) {
+std::vector<std::uint8_t> serialise_settings(const ModelSettings& settings) {
   ByteWriter w;
-  write_features(w, features);
+  write_settings(w, settings);
   return std::move(w.bytes);
 }
 
-ScanFeatures deserialise_features(std::span<const std::uint8_t> bytes) {
-  try {
-    ByteReader rd(bytes);
-    ScanFeatures f = read_features(rd, "features");
-    if (rd.remaining() != 0) invalid("features: trailing bytes");
-    return f;
-  } catch (const ByteUnderflow& e) {
-    invalid(std::string("features: bytes end inside a record: ") + e.what());
-  }
+ModelSettings deserialise_settings(std::span<const std::uint8_t> bytes) {
+  return read_all(bytes, "model settings", [](ByteReader& rd) { return read_settings(rd); });
+}
+
+std::vector<std::uint8_t> serialise_model_scan(const ModelScanInfo& info,
+                                               const ReferenceScan& scan) {
+  ByteWriter w;
+  write_model_scan(w, info, scan);
+  return std::move(w.bytes);
+}
+
+ModelScan deserialise_model_scan(std::span<const std::uint8_t> bytes) {
+  return read_all(bytes, "model scan",
+                  [](ByteReader& rd) { return read_model_scan(rd, "model scan"); });
 }
 
 std::vector<std::uint8_t> serialise_model(const ReferenceModel& model) {
@@ -328,69 +307,44 @@ std::vector<std::uint8_t> serialise_model(const ReferenceModel& model) {
   write_settings(w, model.settings());
   w.u64(model.size());
   for (std::size_t k = 0; k < model.size(); ++k) {
-    write_info(w, model.info(k));
-    write_features(w, model.scans()[k].features);
-    write_cloud(w, model.scans()[k].points);
+    write_model_scan(w, model.info(k), model.scans()[k]);
   }
   const std::vector<std::uint8_t> ndt = model.ndt().serialise();
   w.u64(ndt.size());
   w.raw(ndt);
-
-  ByteWriter out;
-  for (const char c : kMagic) out.u8(static_cast<std::uint8_t>(c));
-  out.u32(kModelFormatVersion);
-  out.u64(w.bytes.size());
-  out.u32(crc32(w.bytes));
-  out.raw(w.bytes);
-  return std::move(out.bytes);
+  return frame(kMagic, kModelFormatVersion, w.bytes);
 }
 
 ReferenceModel deserialise_model(std::span<const std::uint8_t> bytes) {
-  using Kind = ModelFormatError::Kind;
-  if (bytes.size() < kHeaderSize) {
-    throw ModelFormatError(Kind::kTruncated, "reference model: " + std::to_string(bytes.size()) +
-                                                 " bytes, shorter than the " +
-                                                 std::to_string(kHeaderSize) + "-byte header");
-  }
-  if (std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0) {
-    throw ModelFormatError(Kind::kBadMagic, "reference model: bytes do not start with \"PMDL\"");
-  }
-  ByteReader header(bytes.subspan(4, kHeaderSize - 4));
-  const std::uint32_t version = header.u32();
-  if (version != kModelFormatVersion) {
-    throw ModelFormatError(Kind::kUnsupportedVersion,
-                           "reference model: format version " + std::to_string(version) +
-                               ", this build reads version " + std::to_string(kModelFormatVersion));
-  }
-  const std::uint64_t size = header.u64();
-  const std::uint32_t crc = header.u32();
-  if (bytes.size() - kHeaderSize < size) {
-    throw ModelFormatError(Kind::kTruncated, "reference model: payload of " + std::to_string(size) +
-                                                 " bytes announced, " +
-                                                 std::to_string(bytes.size() - kHeaderSize) +
-                                                 " present");
-  }
-  if (bytes.size() - kHeaderSize > size) invalid("trailing bytes after the payload");
-  const std::span<const std::uint8_t> payload = bytes.subspan(kHeaderSize);
-  if (crc32(payload) != crc) {
-    throw ModelFormatError(Kind::kChecksumMismatch,
-                           "reference model: CRC-32 mismatch, bytes corrupted");
-  }
-
+  std::span<const std::uint8_t> payload;
   try {
-    ByteReader rd(payload);
+    payload = unframe(bytes, kMagic, kModelFormatVersion, "reference model");
+  } catch (const FrameError& e) {
+    using Kind = ModelFormatError::Kind;
+    switch (e.kind()) {
+      case FrameError::Kind::kTruncated:
+        throw ModelFormatError(Kind::kTruncated, e.what());
+      case FrameError::Kind::kBadMagic:
+        throw ModelFormatError(Kind::kBadMagic, e.what());
+      case FrameError::Kind::kUnsupportedVersion:
+        throw ModelFormatError(Kind::kUnsupportedVersion, e.what());
+      case FrameError::Kind::kChecksumMismatch:
+        throw ModelFormatError(Kind::kChecksumMismatch, e.what());
+      case FrameError::Kind::kTrailing:
+        throw ModelFormatError(Kind::kInvalid, e.what());
+    }
+    throw;
+  }
+  return read_all(payload, "reference model", [](ByteReader& rd) {
     ModelSettings settings = read_settings(rd);
     const std::uint64_t n = rd.u64();
     if (n > rd.remaining() / 64) invalid("scan count exceeds the payload");
     std::vector<ModelScanInfo> info;
     std::vector<ReferenceScan> scans;
     for (std::uint64_t k = 0; k < n; ++k) {
-      const std::string who = "scan " + std::to_string(k);
-      info.push_back(read_info(rd, who));
-      ReferenceScan s;
-      s.features = read_features(rd, who);
-      s.points = read_cloud(rd, who);
-      scans.push_back(std::move(s));
+      ModelScan s = read_model_scan(rd, "scan " + std::to_string(k));
+      info.push_back(std::move(s.info));
+      scans.push_back(std::move(s.scan));
     }
     const std::uint64_t ndt_size = rd.u64();
     if (ndt_size != rd.remaining()) invalid("NDT size does not match the bytes left");
@@ -400,10 +354,8 @@ ReferenceModel deserialise_model(std::span<const std::uint8_t> bytes) {
     } catch (const NdtFormatError& e) {
       invalid(std::string("NDT: ") + e.what());
     }
-    return {std::move(settings), std::move(info), std::move(scans), std::move(ndt)};
-  } catch (const ByteUnderflow& e) {
-    invalid(std::string("payload ends inside a record (a count lies): ") + e.what());
-  }
+    return ReferenceModel(std::move(settings), std::move(info), std::move(scans), std::move(ndt));
+  });
 }
 
 }  // namespace patrol

@@ -30,12 +30,20 @@ inline constexpr std::uint32_t kModelFormatVersion = 1;
 /// The model as bytes; deserialise_model(serialise_model(m)) equals m.
 std::vector<std::uint8_t> serialise_model(const ReferenceModel& model);
 
-/// One scan's features alone (the "features" record of docs/model-format.md, without the
-/// model's header), for a store that keeps reference scans one by one.
-std::vector<std::uint8_t> serialise_features(const ScanFeatures& features);
-/// Reads serialise_features' bytes (no header, no checksum: the store guards them);
+/// The parts of a model one by one (records of docs/model-format.md without the
+/// envelope), for a store that keeps them apart and guards them itself. Each deserialise_*
 /// throws ModelFormatError naming the problem.
-ScanFeatures deserialise_features(std::span<const std::uint8_t> bytes);
+std::vector<std::uint8_t> serialise_settings(const ModelSettings& settings);
+ModelSettings deserialise_settings(std::span<const std::uint8_t> bytes);
+
+/// One reference scan of a model: what the model knows of it, its features and kept cloud.
+struct ModelScan {
+  ModelScanInfo info;
+  ReferenceScan scan;
+};
+std::vector<std::uint8_t> serialise_model_scan(const ModelScanInfo& info,
+                                               const ReferenceScan& scan);
+ModelScan deserialise_model_scan(std::span<const std::uint8_t> bytes);
 
 /// Reads serialise_model's bytes; throws ModelFormatError naming the problem (the embedded
 /// NDT's own format errors are reported as kInvalid with its message).

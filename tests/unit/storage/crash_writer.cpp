@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
   DetectionRepository detections(db);
   AlarmRepository alarms(db);
   for (int i = 0;; ++i) {
-    models.store_built(model, ndt, visibility, scans, double(i), ModelStoreParams{1.0});
+    models.store_built(model, ndt, visibility, {}, scans, double(i), ModelStoreParams{1.0});
     DetectionRecord d;
     d.model_id = model;
     d.registration_json = R"({"trusted":true})";

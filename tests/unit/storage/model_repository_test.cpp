@@ -8,6 +8,7 @@
 #include <random>
 #include <thread>
 
+#include "core/model/model_serialisation.hpp"
 #include "core/ndt/colour_ndt.hpp"
 #include "storage/scan_repository.hpp"
 #include "temp_dir.hpp"
@@ -60,7 +61,7 @@ TEST(ModelRepository, StoredModelScoresBitForBitLikeTheOriginal) {
   const NdtBuildResult built = build_colour_ndt(synthetic_room(200000, 1));
   ASSERT_GT(built.model.gaussians().size(), 1000U);
   const std::vector<std::uint8_t> visibility{9, 8, 7};
-  models.store_built(m.id, built.model, visibility, two_reference_scans(), 20.0);
+  models.store_built(m.id, built.model, visibility, {}, two_reference_scans(), 20.0);
 
   const ColourNdt loaded = models.load_ndt(m.id);
   EXPECT_EQ(loaded.gaussians().size(), built.model.gaussians().size());
@@ -76,8 +77,8 @@ TEST(ModelRepository, StoredModelScoresBitForBitLikeTheOriginal) {
   EXPECT_EQ(*models.load_visibility(m.id), visibility);
   const auto scans = models.reference_scans(m.id);
   ASSERT_EQ(scans.size(), 2U);
-  EXPECT_EQ(scans[0].features, (std::vector<std::uint8_t>{1, 2, 3}));
-  EXPECT_TRUE(scans[1].features.empty());
+  EXPECT_EQ(scans[0].record, (std::vector<std::uint8_t>{1, 2, 3}));
+  EXPECT_TRUE(scans[1].record.empty());
   EXPECT_EQ(scans[1].pose_json, R"({"x":1})");
 }
 
@@ -87,7 +88,7 @@ TEST(ModelRepository, RegionLoadReadsOnlyNearbyTilesAndScoresAsTheWholeModel) {
   ModelRepository models(db);
   const ModelRecord m = models.create("lab", "{}", 0.0);
   const NdtBuildResult built = build_colour_ndt(synthetic_room(200000, 3));
-  models.store_built(m.id, built.model, {}, {}, 1.0);
+  models.store_built(m.id, built.model, {}, {}, {}, 1.0);
 
   const NdtRegion whole = models.load_ndt_region(
       m.id, Eigen::AlignedBox3f(Eigen::Vector3f(-1, -1, -1), Eigen::Vector3f(21, 13, 2)));
@@ -116,7 +117,7 @@ TEST(ModelRepository, EmptyModelKeepsItsParameters) {
   const ModelRecord m = models.create("empty", "{}", 0.0);
   NdtParams params;
   params.cell_size = 0.25;
-  models.store_built(m.id, ColourNdt(params, {}), {}, {}, 1.0);
+  models.store_built(m.id, ColourNdt(params, {}), {}, {}, {}, 1.0);
   const ColourNdt loaded = models.load_ndt(m.id);
   EXPECT_TRUE(loaded.empty());
   EXPECT_DOUBLE_EQ(loaded.params().cell_size, 0.25);
@@ -163,8 +164,8 @@ TEST(ModelRepository, RebuildAndRemoveLeaveNoOrphanTiles) {
   const ModelRecord m = models.create("lab", "{}", 0.0);
   const NdtBuildResult built = build_colour_ndt(synthetic_room(50000, 5));
   const std::vector<std::uint8_t> one{1}, two{2};
-  models.store_built(m.id, built.model, one, two_reference_scans(), 1.0);
-  models.store_built(m.id, built.model, two, two_reference_scans(), 2.0);
+  models.store_built(m.id, built.model, one, {}, two_reference_scans(), 1.0);
+  models.store_built(m.id, built.model, two, {}, two_reference_scans(), 2.0);
   const auto tile_rows = [&db] {
     return db.read([](SQLite::Database& c) {
       return c
@@ -206,7 +207,7 @@ TEST(ModelRepository, ReadersSeeTheOldModelOrTheNewOneWhileAWriterStores) {
   const ModelRecord m = models.create("lab", "{}", 0.0);
   const NdtBuildResult a = build_colour_ndt(synthetic_room(60000, 6));
   const NdtBuildResult b = build_colour_ndt(synthetic_room(90000, 7));
-  models.store_built(m.id, a.model, {}, {}, 1.0);
+  models.store_built(m.id, a.model, {}, {}, {}, 1.0);
   const std::size_t na = a.model.gaussians().size();
   const std::size_t nb = b.model.gaussians().size();
   ASSERT_NE(na, nb);
@@ -225,12 +226,111 @@ TEST(ModelRepository, ReadersSeeTheOldModelOrTheNewOneWhileAWriterStores) {
     });
   }
   for (int i = 0; i < 6; ++i) {
-    models.store_built(m.id, (i % 2 == 0 ? b : a).model, {}, {}, 2.0 + i);
+    models.store_built(m.id, (i % 2 == 0 ? b : a).model, {}, {}, {}, 2.0 + i);
   }
   done = true;
   for (auto& t : readers) t.join();
   EXPECT_EQ(torn.load(), 0);
   EXPECT_GT(reads.load(), 3);
+}
+
+// A reference model of two stops over the synthetic room, with made-up SIFT-like features:
+// the repository keeps bytes, so the features need not come from images.
+ReferenceModel two_stop_model() {
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<unsigned> byte(0, 255);
+  std::vector<ModelScanInfo> info(2);
+  std::vector<ReferenceScan> scans(2);
+  for (int k = 0; k < 2; ++k) {
+    ModelScanInfo& i = info[static_cast<std::size_t>(k)];
+    i.id = "stop-" + std::to_string(k);
+    i.T_model_robot = Eigen::Translation3d(4.0 * k, 1.0, 0.0) *
+                      Eigen::AngleAxisd(0.5 * k, Eigen::Vector3d::UnitZ());
+    i.sensor_origin = {0.0, 0.0, 1.1};
+    i.placement = k == 0 ? TourPlacement::kFirst : TourPlacement::kRegistered;
+    i.registration_trusted = k == 1;
+    ReferenceScan& s = scans[static_cast<std::size_t>(k)];
+    s.points = synthetic_room(3000, 10 + static_cast<unsigned>(k));
+    s.features.scan_id = i.id;
+    s.features.descriptors.create(300, 128, CV_8U);
+    for (int r = 0; r < 300; ++r) {
+      for (int c = 0; c < 128; ++c)
+        s.features.descriptors.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(byte(rng));
+      s.features.pixels.emplace_back(r, 2 * r);
+      s.features.image_index.push_back(static_cast<std::uint16_t>(r % 3));
+      s.features.positions.emplace_back(0.01F * static_cast<float>(r), 1.0F, 2.0F);
+      s.features.has_position.push_back(r % 4 == 0 ? 0 : 1);
+    }
+  }
+  return {ModelSettings{}, std::move(info), std::move(scans),
+          build_colour_ndt(synthetic_room(50000, 2)).model};
+}
+
+TEST(ModelRepository, AWholeReferenceModelComesBackEqual) {
+  TempDir dir;
+  Database db(dir / "p.db");
+  ModelRepository models(db);
+  ScanRepository raw(db);
+  const std::int64_t raw_id = raw.insert({0, ScanKind::kLaser, 1.0, "{}", std::nullopt, {7, 7}});
+  const ModelRecord m = models.create("lab", "{}", 1.0);
+  const ReferenceModel model = two_stop_model();
+  VisibilityMap visibility;
+  for (std::size_t k = 0; k < model.size(); ++k) {
+    visibility.insert_scan(model.info(k).sensor_origin_model().cast<float>(),
+                           model.scans()[k].points.positions);
+  }
+  const std::vector<std::optional<std::int64_t>> raw_ids{raw_id, std::nullopt};
+  models.store_model(m.id, model, visibility, raw_ids, 2.0);
+
+  const ReferenceModel back = models.load_model(m.id);
+  EXPECT_EQ(serialise_model(back), serialise_model(model));  // every part, byte for byte
+  EXPECT_EQ(*models.load_visibility(m.id), visibility.serialise());
+  EXPECT_EQ(models.find(m.id)->status, ModelStatus::kReady);
+
+  const std::vector<ReferenceScanRecord> records = models.reference_scans(m.id);
+  ASSERT_EQ(records.size(), 2U);
+  EXPECT_EQ(records[0].scan_id, raw_id);
+  EXPECT_FALSE(records[1].scan_id);
+  const nlohmann::json pose = nlohmann::json::parse(records[1].pose_json);
+  EXPECT_DOUBLE_EQ(pose.at("x").get<double>(), 4.0);
+  EXPECT_NEAR(pose.at("yaw").get<double>(), 0.5, 1e-12);
+  EXPECT_EQ(nlohmann::json::parse(records[1].sensor_origin_json),
+            nlohmann::json::parse("[[4.0, 1.0, 1.1]]"));
+
+  EXPECT_THROW(models.store_model(m.id, model, visibility, std::span(raw_ids).first(1), 3.0),
+               std::invalid_argument);
+}
+
+TEST(ModelRepository, LoadingAModelThatCannotBeLoadedSaysWhy) {
+  TempDir dir;
+  Database db(dir / "p.db");
+  ModelRepository models(db);
+  const auto kind_of = [&](std::int64_t id) {
+    try {
+      models.load_model(id);
+    } catch (const StorageError& e) {
+      EXPECT_NE(std::string(e.what()).find("model " + std::to_string(id)), std::string::npos)
+          << e.what();
+      return e.kind();
+    }
+    return StorageErrorKind::kOther;
+  };
+  EXPECT_EQ(kind_of(99), StorageErrorKind::kNotFound);
+  const ModelRecord recording = models.create("new", "{}", 1.0);
+  EXPECT_EQ(kind_of(recording.id), StorageErrorKind::kNotFound);
+  const ModelRecord ndt_only = models.create("ndt", "{}", 1.0);
+  models.store_built(ndt_only.id, build_colour_ndt(synthetic_room(5000, 4)).model, {}, {},
+                     two_reference_scans(), 2.0);
+  EXPECT_EQ(kind_of(ndt_only.id), StorageErrorKind::kNotFound);
+
+  const ModelRecord damaged = models.create("damaged", "{}", 1.0);
+  models.store_model(damaged.id, two_stop_model(), VisibilityMap{},
+                     std::vector<std::optional<std::int64_t>>(2), 2.0);
+  db.write([&](SQLite::Database& tx) {
+    tx.exec("UPDATE model_scans SET record = substr(record, 1, 100) WHERE model_id = " +
+            std::to_string(damaged.id) + " AND seq = 1");
+  });
+  EXPECT_EQ(kind_of(damaged.id), StorageErrorKind::kCorrupt);
 }
 
 TEST(ScanRepository, RawScansRoundTrip) {

@@ -88,15 +88,27 @@ TEST(ModelSerialisation, RoundTripIsExact) {
               m.ndt().gaussians().size());
 }
 
-TEST(ModelSerialisation, FeaturesAloneRoundTrip) {
-  const ScanFeatures& f = model().scans()[1].features;
-  const std::vector<std::uint8_t> bytes = serialise_features(f);
-  const ScanFeatures back = deserialise_features(bytes);
-  EXPECT_EQ(serialise_features(back), bytes);
-  EXPECT_EQ(back.scan_id, f.scan_id);
-  EXPECT_EQ(back.positions, f.positions);
-  EXPECT_EQ(back.has_position, f.has_position);
-  EXPECT_THROW(deserialise_features(std::span(bytes).first(bytes.size() - 1)), ModelFormatError);
+TEST(ModelSerialisation, PartsAloneRoundTripAsInTheWholeModel) {
+  const ReferenceModel& m = model();
+  std::vector<ModelScanInfo> info;
+  std::vector<ReferenceScan> scans;
+  for (std::size_t k = 0; k < m.size(); ++k) {
+    const std::vector<std::uint8_t> bytes = serialise_model_scan(m.info(k), m.scans()[k]);
+    ModelScan back = deserialise_model_scan(bytes);
+    EXPECT_EQ(serialise_model_scan(back.info, back.scan), bytes);
+    EXPECT_THROW(deserialise_model_scan(std::span(bytes).first(bytes.size() - 1)),
+                 ModelFormatError);
+    info.push_back(std::move(back.info));
+    scans.push_back(std::move(back.scan));
+  }
+  const std::vector<std::uint8_t> settings = serialise_settings(m.settings());
+  const ReferenceModel rebuilt(deserialise_settings(settings), std::move(info), std::move(scans),
+                               m.ndt());
+  // The parts put together are the same model, byte for byte.
+  EXPECT_EQ(serialise_model(rebuilt), serialise_model(m));
+  std::vector<std::uint8_t> longer = settings;
+  longer.push_back(0);
+  EXPECT_THROW(deserialise_settings(longer), ModelFormatError);
 }
 
 TEST(ModelSerialisation, CorruptionIsNamed) {
