@@ -1,8 +1,12 @@
 #include "storage/database.hpp"
 
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <array>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
 #include <fstream>
 
 #include "storage/migrations.hpp"
@@ -184,8 +188,24 @@ void Database::throw_storage_error(const SQLite::Exception& e) const {
     case SQLITE_BUSY:
     case SQLITE_LOCKED:
       throw StorageError(StorageErrorKind::kBusy, where + "database is busy: " + e.what());
-    case SQLITE_CANTOPEN:
+    case SQLITE_CANTOPEN: {
+      // SQLite says only "unable to open database file"; the operator needs the cause.
+      const std::filesystem::path dir =
+          path_.has_parent_path() ? path_.parent_path() : std::filesystem::path(".");
+      if (!std::filesystem::is_directory(dir)) {
+        throw StorageError(StorageErrorKind::kCannotOpen,
+                           where + "cannot open: the folder " + dir.string() + " does not exist");
+      }
+      for (const std::filesystem::path& p : {dir, path_}) {
+        if (std::filesystem::exists(p) && ::access(p.c_str(), W_OK) != 0) {
+          throw StorageError(StorageErrorKind::kReadOnly,
+                             where + "cannot write: " + p.string() + " is not writable (" +
+                                 std::strerror(errno) +
+                                 "); the database and its -wal and -shm files are written there");
+        }
+      }
       throw StorageError(StorageErrorKind::kCannotOpen, where + "cannot open: " + e.what());
+    }
     case SQLITE_CONSTRAINT:
       throw StorageError(StorageErrorKind::kConstraint, where + e.what());
     case SQLITE_IOERR:

@@ -2,8 +2,13 @@
 
 #include <SQLiteCpp/Statement.h>
 #include <gtest/gtest.h>
+#include <sched.h>
+#include <sys/mount.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <atomic>
+#include <cstdio>
 #include <fstream>
 #include <thread>
 
@@ -118,21 +123,57 @@ TEST(Database, DamagedPagesAreReportedByIntegrityCheckOrOnOpen) {
   EXPECT_TRUE(reported);
 }
 
-TEST(Database, ReadOnlyDirectoryGivesAClearError) {
-  if (::geteuid() == 0) {
-    // root ignores permission bits; use a read-only open of a file that needs writing.
-    TempDir dir;
-    { Database db(dir / "p.db"); }
-    SQLite::Database ro((dir / "p.db").string(), SQLite::OPEN_READONLY);
-    EXPECT_THROW(ro.exec("INSERT INTO audit_log(at, actor, action, target) VALUES (0,'a','b','c')"),
-                 SQLite::Exception);
-    return;
+// Root ignores permission bits, and CI runs as root: a read-only bind mount in a private
+// mount namespace (a forked child, so the test process keeps its mounts) is read-only for
+// everyone. Exit codes: 0 as expected, 1 wrong error, 2 no namespace to be had.
+int open_in_read_only_mount(const std::filesystem::path& dir) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    if (::unshare(CLONE_NEWNS) != 0 ||
+        ::mount(nullptr, "/", nullptr, MS_REC | MS_PRIVATE, nullptr) != 0 ||
+        ::mount(dir.c_str(), dir.c_str(), nullptr, MS_BIND, nullptr) != 0 ||
+        ::mount(nullptr, dir.c_str(), nullptr, MS_REMOUNT | MS_BIND | MS_RDONLY, nullptr) != 0) {
+      std::_Exit(2);
+    }
+    int code = 0;
+    // An existing database that cannot be written, and a new one that cannot be created:
+    // both kReadOnly, naming the file.
+    for (const char* name : {"p.db", "new.db"}) {
+      try {
+        Database db(dir / name);
+        db.write([](SQLite::Database& c) {
+          c.exec("INSERT INTO audit_log(at, actor, action, target) VALUES (0, 'a', 'b', 'c')");
+        });
+        std::fprintf(stderr, "%s: opened and written on a read-only mount\n", name);
+        code = 1;
+      } catch (const StorageError& e) {
+        const bool named = std::string(e.what()).find(name) != std::string::npos;
+        const bool kind = e.kind() == StorageErrorKind::kReadOnly;
+        if (!named || !kind) {
+          std::fprintf(stderr, "%s: %s (%s)\n", name, e.what(), to_string(e.kind()));
+          code = 1;
+        }
+      }
+    }
+    std::_Exit(code);
   }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 1;
+}
+
+TEST(Database, ReadOnlyDirectoryGivesAClearError) {
   TempDir dir;
-  std::filesystem::permissions(
-      dir.path(), std::filesystem::perms::owner_read | std::filesystem::perms::owner_exec);
-  const StorageErrorKind kind = open_error(dir / "p.db");
-  EXPECT_TRUE(kind == StorageErrorKind::kCannotOpen || kind == StorageErrorKind::kReadOnly);
+  { Database db(dir / "p.db"); }
+  if (::geteuid() != 0) {
+    std::filesystem::permissions(
+        dir.path(), std::filesystem::perms::owner_read | std::filesystem::perms::owner_exec);
+    EXPECT_EQ(open_error(dir / "new.db"), StorageErrorKind::kReadOnly);
+    std::filesystem::permissions(dir.path(), std::filesystem::perms::owner_all);
+  }
+  const int result = open_in_read_only_mount(dir.path());
+  if (result == 2) GTEST_SKIP() << "no private mount namespace here (needs CAP_SYS_ADMIN)";
+  EXPECT_EQ(result, 0) << "see the child's message above";
 }
 
 // A full disk, as SQLite sees it: PRAGMA max_page_count makes the writer's connection
