@@ -2,8 +2,12 @@
 
 #include <unistd.h>
 
+#include <Eigen/Geometry>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <iterator>
 #include <sstream>
 
 namespace patrol::cli {
@@ -74,6 +78,39 @@ void Progress::update(int done, std::string_view detail) {
               std::string(static_cast<std::size_t>(filled), '#').c_str(), done, total_, elapsed,
               static_cast<int>(detail.size()), detail.data());
   std::fflush(stdout);
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void print_line(const std::string& text) {
+  if (::isatty(STDOUT_FILENO) != 0) std::printf("\r\033[K");
+  std::printf("%s\n", text.c_str());
+  std::fflush(stdout);
+}
+
+std::vector<std::uint8_t> read_file(const std::string& path, std::string_view option) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw UsageError(std::string(option) + ": cannot open '" + path + "'");
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+void write_file(const std::string& path, const std::vector<std::uint8_t>& bytes) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out.write(reinterpret_cast<const char*>(bytes.data()),
+              static_cast<std::streamsize>(bytes.size()));
+    if (!out) throw std::runtime_error("cannot write '" + tmp + "'");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+nlohmann::json pose_json(const Transform& T) {
+  const Eigen::Quaterniond q(T.linear());
+  return {{"translation_m", {T.translation().x(), T.translation().y(), T.translation().z()}},
+          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}}};
 }
 
 }  // namespace patrol::cli

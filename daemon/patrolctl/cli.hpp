@@ -2,10 +2,15 @@
 
 #include <boost/program_options.hpp>
 #include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include "core/cloud/transform.hpp"
 
 namespace patrol::cli {
 
@@ -50,6 +55,29 @@ class Progress {
   std::chrono::steady_clock::time_point start_;
 };
 
+/// Seconds of the steady clock since `t0`.
+double seconds_since(std::chrono::steady_clock::time_point t0);
+
+/// Prints one result line; on a terminal it first clears the progress line it replaces.
+void print_line(const std::string& text);
+
+/// printf into a string (up to 511 characters).
+template <typename... Args>
+std::string format(const char* fmt, Args... args) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf, fmt, args...);
+  return buf;
+}
+
+/// The bytes of the file `path`; UsageError naming `option` when it cannot be opened.
+std::vector<std::uint8_t> read_file(const std::string& path, std::string_view option);
+
+/// Writes `bytes` to `path` through a temporary file, so a crash never leaves half a file.
+void write_file(const std::string& path, const std::vector<std::uint8_t>& bytes);
+
+/// A rigid transform as {"translation_m": [x, y, z], "quaternion_wxyz": [w, x, y, z]}.
+nlohmann::json pose_json(const Transform& T);
+
 /// Subcommands: each takes the arguments after "<group> <command>" and returns the exit code.
 int sim_record(const std::vector<std::string>& args);
 int sim_render(const std::vector<std::string>& args);
@@ -62,6 +90,7 @@ int db_backup(const std::vector<std::string>& args);
 int cloud_render(const std::vector<std::string>& args);
 int model_build(const std::vector<std::string>& args);
 int register_scans(const std::vector<std::string>& args);
+int detect_scans(const std::vector<std::string>& args);
 int emulate_lms200(const std::vector<std::string>& args);
 int emulate_ptu(const std::vector<std::string>& args);
 int token_create(const std::vector<std::string>& args);

@@ -96,13 +96,14 @@ int emulate_lms200(const std::vector<std::string>& args) {
              "[--pan DEG --tilt DEG | --ptu] [--link PATH] [--corrupt P --drop P --refuse P]"))
     return 0;
   const std::string scene_file = option(vm, "scene");
-  if (!std::filesystem::exists(scene_file)) throw UsageError("--scene: no file '" + scene_file + "'");
+  if (!std::filesystem::exists(scene_file))
+    throw UsageError("--scene: no file '" + scene_file + "'");
   const sim::Scene scene = sim::load_scene(scene_file);
   const std::string variant = option(vm, "variant", "reference");
   if (!scene.find_variant(variant)) throw UsageError("--variant: scene has no '" + variant + "'");
   const auto world = std::make_shared<const sim::World>(sim::build_world(scene, variant));
-  const std::vector<double> pose =
-      vm.count("pose") ? parse_numbers(option(vm, "pose"), 3, "pose") : std::vector<double>{0, 0, 0};
+  const std::vector<double> pose = vm.count("pose") ? parse_numbers(option(vm, "pose"), 3, "pose")
+                                                    : std::vector<double>{0, 0, 0};
 
   emulators::WorldLaserOptions wo;
   wo.seed = seed_from(vm);
@@ -157,7 +158,8 @@ int emulate_ptu(const std::vector<std::string>& args) {
                     "path of the device link (default: a temp dir)");
   add_fault_options(opt);
   po::variables_map vm;
-  if (!parse(args, opt, vm, "patrolctl emulate ptu [--link PATH] [--corrupt P --drop P --refuse P]"))
+  if (!parse(args, opt, vm,
+             "patrolctl emulate ptu [--link PATH] [--corrupt P --drop P --refuse P]"))
     return 0;
   const SignalWait signals;
   emulators::PtuEmulatorOptions o;

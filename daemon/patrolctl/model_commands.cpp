@@ -26,23 +26,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-/// Prints one result line; on a terminal it first clears the progress line it replaces.
-void print_line(const std::string& text) {
-  if (::isatty(STDOUT_FILENO) != 0) std::printf("\r\033[K");
-  std::printf("%s\n", text.c_str());
-  std::fflush(stdout);
-}
-
-std::string format(const char* fmt, auto... args) {
-  char buf[512];
-  std::snprintf(buf, sizeof buf, fmt, args...);
-  return buf;
-}
-
 std::string_view placement_name(TourPlacement p) {
   switch (p) {
     case TourPlacement::kFirst:
@@ -59,30 +42,6 @@ PoseEstimator parse_estimator(const std::string& s) {
   if (s == "ransac") return PoseEstimator::kRansacThenTrimmedSvd;
   if (s == "trimmed-svd") return PoseEstimator::kTrimmedSvd;
   throw UsageError("--estimator: must be ransac or trimmed-svd, got '" + s + "'");
-}
-
-std::vector<std::uint8_t> read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw UsageError("--model: cannot open '" + path + "'");
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
-
-/// Writes `bytes` to `path` through a temporary file, so a crash never leaves half a model.
-void write_file(const std::string& path, const std::vector<std::uint8_t>& bytes) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out.write(reinterpret_cast<const char*>(bytes.data()),
-              static_cast<std::streamsize>(bytes.size()));
-    if (!out) throw std::runtime_error("cannot write '" + tmp + "'");
-  }
-  std::filesystem::rename(tmp, path);
-}
-
-nlohmann::json pose_json(const Transform& T) {
-  const Eigen::Quaterniond q(T.linear());
-  return {{"translation_m", {T.translation().x(), T.translation().y(), T.translation().z()}},
-          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}}};
 }
 
 double median(std::vector<double> v) {
@@ -242,7 +201,7 @@ int register_scans(const std::vector<std::string>& args) {
   auto t0 = Clock::now();
   const ReferenceModel model = [&] {
     try {
-      return deserialise_model(read_file(model_file));
+      return deserialise_model(read_file(model_file, "--model"));
     } catch (const ModelFormatError& e) {
       throw std::runtime_error(model_file + ": " + e.what());
     }

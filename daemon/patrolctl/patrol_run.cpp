@@ -1,0 +1,249 @@
+#include "daemon/patrolctl/patrol_run.hpp"
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <unordered_map>
+
+#include "core/cloud/ply.hpp"
+#include "core/detection/model_views.hpp"
+#include "core/detection/report.hpp"
+#include "core/features/scan_features.hpp"
+#include "core/scan/calibration.hpp"
+#include "core/scan/colourise.hpp"
+#include "daemon/patrolctl/cli.hpp"
+
+namespace patrol::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+namespace fs = std::filesystem;
+
+void write_png(const fs::path& path, const cv::Mat& bgr) {
+  if (bgr.empty()) return;
+  if (!cv::imwrite(path.string(), bgr))
+    throw std::runtime_error("cannot write '" + path.string() + "'");
+}
+
+void write_json(const fs::path& path, const nlohmann::json& j) {
+  std::ofstream out(path);
+  out << j.dump(2) << "\n";
+  if (!out) throw std::runtime_error("cannot write '" + path.string() + "'");
+}
+
+// The crops of `regions` as region_N_current.png / region_N_reference.png in `dir`, and
+// their file names in the regions' JSON.
+void write_crops(const fs::path& dir, const std::vector<ChangeRegion>& regions,
+                 nlohmann::json& regions_json) {
+  for (std::size_t i = 0; i < regions.size(); ++i) {
+    const std::string stem = "region_" + std::to_string(i);
+    if (!regions[i].current_crop.empty()) {
+      write_png(dir / (stem + "_current.png"), regions[i].current_crop.bgr);
+      regions_json[i]["current_crop"]["png"] = stem + "_current.png";
+    }
+    if (!regions[i].reference_crop.empty()) {
+      write_png(dir / (stem + "_reference.png"), regions[i].reference_crop.bgr);
+      regions_json[i]["reference_crop"]["png"] = stem + "_reference.png";
+    }
+  }
+}
+
+// The reference images of the tour as views posed in the model frame.
+std::vector<ReferenceView> tour_views(const ReferenceModel& model, const DatasetReader& tour) {
+  std::unordered_map<std::string, std::size_t> index;
+  for (std::size_t k = 0; k < model.size(); ++k) index[model.info(k).id] = k;
+  const Calibration& calib = tour.info().calibration;
+  std::vector<ReferenceView> views;
+  for (std::size_t k = 0; k < tour.size(); ++k) {
+    const auto it = index.find(tour.scan_ids()[k]);
+    if (it == index.end()) continue;  // not in the model
+    const RawScan raw = tour.read(k);
+    std::vector<ScanImage> images;
+    for (const RawImage& img : raw.images) {
+      ScanImage s;
+      s.bgr = img.bgr;
+      s.camera = calib.camera;
+      s.T_robot_camera = T_robot_camera(calib, img.pantilt.pan_deg, img.pantilt.tilt_deg);
+      images.push_back(std::move(s));
+    }
+    for (ReferenceView& v : reference_views(model.info(it->second), images)) {
+      views.push_back(std::move(v));
+    }
+  }
+  return views;
+}
+
+nlohmann::json registration_json(const ReferenceModel& model, const std::string& id,
+                                 const ModelRegistration& r,
+                                 const std::optional<Transform>& T_world_true) {
+  const RegistrationResult& g = r.registration;
+  const RegistrationEvidence& e = g.evidence;
+  nlohmann::json s = {
+      {"scan", id},
+      {"reference_scan", g.reference ? nlohmann::json(g.reference_id) : nlohmann::json(nullptr)},
+      {"trusted", g.trusted},
+      {"reason", to_string(g.reason)},
+      {"explanation", g.explanation},
+      {"similarity", e.similarity},
+      {"matches", e.matches},
+      {"correspondences", e.correspondences},
+      {"inliers", e.inliers},
+      {"rmse_m", e.inlier_rmse_m},
+      {"overlap", e.overlap},
+      {"translation_std_m", e.translation_std_m},
+      {"rotation_std_deg", e.rotation_std_deg},
+      {"translation_error_m", nullptr},
+      {"rotation_error_deg", nullptr},
+      {"model_translation_error_m", nullptr},
+      {"model_rotation_error_deg", nullptr},
+      {"T_ref_current", pose_json(g.T_ref_current)},
+      {"T_model_robot", pose_json(r.T_model_robot)}};
+  if (const auto errors = registration_errors(model, r, T_world_true)) {
+    s["translation_error_m"] = errors->relative.translation_m;
+    s["rotation_error_deg"] = errors->relative.rotation_deg;
+    if (errors->in_model) {
+      s["model_translation_error_m"] = errors->in_model->translation_m;
+      s["model_rotation_error_deg"] = errors->in_model->rotation_deg;
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+std::size_t peak_memory_bytes() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<std::size_t>(u.ru_maxrss) * 1024;  // Linux: kilobytes
+}
+
+PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
+                     const DatasetReader* tour, const PatrolRunOptions& options,
+                     const fs::path& out, const ScanHook& hook) {
+  PatrolRun run;
+  fs::create_directories(out / "regions");
+  auto t0 = Clock::now();
+  std::optional<VisibilityMap> visibility;
+  if (options.use_visibility) {
+    visibility = build_visibility(model, options.visibility);
+    run.visibility_bytes = visibility->serialise().size();
+  }
+  const double visibility_s = seconds_since(t0);
+  t0 = Clock::now();
+  std::vector<ReferenceView> views;
+  if (tour != nullptr) views = tour_views(model, *tour);
+  const double views_s = seconds_since(t0);
+  DetectionParams dp = options.detection;
+  dp.use_visibility = options.use_visibility;
+  const ChangeDetector detector(model.ndt(), visibility ? &*visibility : nullptr, views, dp);
+  print_line(format("visibility map: %zu voxels, %zu bytes, built in %.2f s; %zu reference views",
+                    visibility ? visibility->voxel_count() : 0U, run.visibility_bytes, visibility_s,
+                    views.size()));
+
+  Progress progress("detecting", static_cast<int>(patrol.size()));
+  std::vector<ScanDetection> kept;  // regions, rays and origin only, for fusion
+  double colourise_s = 0.0, features_s = 0.0, register_s = 0.0, detect_s = 0.0, write_s = 0.0;
+  double detect_max_s = 0.0;
+  for (std::size_t k = 0; k < patrol.size(); ++k) {
+    progress.update(static_cast<int>(k), "reading " + patrol.scan_ids()[k]);
+    const RawScan raw = patrol.read(k);
+    t0 = Clock::now();
+    const Scan scan = colourise(raw, patrol.info().calibration);
+    colourise_s += seconds_since(t0);
+    progress.update(static_cast<int>(k), "registering " + raw.id);
+    t0 = Clock::now();
+    const ScanFeatures f = extract_features(scan, model.settings().features);
+    features_s += seconds_since(t0);
+    t0 = Clock::now();
+    const ModelRegistration r = register_to_model(f, scan.points, model, options.registration);
+    register_s += seconds_since(t0);
+    run.registration_scans.push_back(registration_json(model, raw.id, r, scan.T_world_robot_true));
+    if (!r.registration.trusted) {
+      // Localisation failed: never change alarms from an untrusted pose.
+      print_line(format("scan %s: localisation failed (%s), not detected", raw.id.c_str(),
+                        r.registration.explanation.c_str()));
+      run.detection_scans.push_back({{"scan", raw.id}, {"detected", false}});
+      if (hook) hook(scan, r, nullptr);
+      continue;
+    }
+    ++run.trusted;
+    progress.update(static_cast<int>(k), "detecting " + raw.id);
+    t0 = Clock::now();
+    ScanDetection d = detector.detect(scan, r.T_model_robot);
+    const double s = seconds_since(t0);
+    detect_s += s;
+    detect_max_s = std::max(detect_max_s, s);
+    t0 = Clock::now();
+    nlohmann::json dj = to_json(d);
+    dj["detected"] = true;
+    dj["seconds"] = s;
+    if (options.per_scan_outputs) {
+      const fs::path dir = out / "scans" / raw.id;
+      fs::create_directories(dir);
+      write_ply(dir / "difference.ply", difference_cloud(d));
+      write_crops(dir, d.regions, dj["regions"]);
+      write_json(dir / "detection.json", dj);
+    }
+    write_s += seconds_since(t0);
+    print_line(
+        format("scan %s: %zu regions, %zu appeared / %zu colour / %zu unknown points, "
+               "%zu disappeared voxels (%.2f s)",
+               raw.id.c_str(), d.regions.size(),
+               d.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)],
+               d.stats.labels[static_cast<std::size_t>(PointLabel::kColour)],
+               d.stats.labels[static_cast<std::size_t>(PointLabel::kUnknown)],
+               d.disappeared_voxels.size(), s));
+    if (hook) hook(scan, r, &d);
+    run.detection_scans.push_back(std::move(dj));
+    // Fusion needs only the regions, the ray ends and the origin.
+    d.cloud = PointCloud();
+    d.labels = {};
+    d.scores = NdtScores();
+    d.disappeared_points = PointCloud();
+    kept.push_back(std::move(d));
+  }
+  progress.finish();
+
+  t0 = Clock::now();
+  run.fusion = fuse_detections(kept, options.fusion);
+  const double fusion_s = seconds_since(t0);
+  std::vector<Eigen::Vector3f> poses;
+  for (const ScanDetection& d : kept) poses.push_back(d.origin);
+  t0 = Clock::now();
+  nlohmann::json fused = to_json(run.fusion);
+  write_crops(out / "regions", run.fusion.regions, fused["regions"]);
+  write_png(out / "map.png", top_down_map(model.ndt(), run.fusion.regions, poses));
+  write_s += seconds_since(t0);
+
+  const double n = std::max<double>(1.0, static_cast<double>(patrol.size()));
+  const double nt = std::max<double>(1.0, static_cast<double>(run.trusted));
+  run.timing = {{"visibility_build_s", visibility_s},
+                {"reference_views_s", views_s},
+                {"colourise_s_per_scan", colourise_s / n},
+                {"features_s_per_scan", features_s / n},
+                {"register_s_per_scan", register_s / n},
+                {"detect_s_per_scan", detect_s / nt},
+                {"detect_s_max", detect_max_s},
+                {"fusion_s", fusion_s},
+                {"write_s", write_s},
+                {"peak_memory_bytes", peak_memory_bytes()},
+                {"visibility_bytes", run.visibility_bytes}};
+  const nlohmann::json report = {{"scans", run.detection_scans},
+                                 {"registration", run.registration_scans},
+                                 {"fusion", fused},
+                                 {"timing", run.timing}};
+  write_json(out / "report.json", report);
+  std::size_t alarms = 0;
+  for (const ChangeRegion& r : run.fusion.regions) alarms += r.transient ? 0U : 1U;
+  print_line(format(
+      "%zu of %zu scans localised; %zu regions after fusion (%zu transient); "
+      "detection %.2f s per scan (worst %.2f s); report in %s",
+      run.trusted, patrol.size(), run.fusion.regions.size(), run.fusion.regions.size() - alarms,
+      detect_s / nt, detect_max_s, (out / "report.json").string().c_str()));
+  return run;
+}
+
+}  // namespace patrol::cli

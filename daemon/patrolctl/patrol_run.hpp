@@ -1,0 +1,60 @@
+#pragma once
+
+// A patrol run over recorded data: every scan registered against the model with no pose
+// estimate, detected, the regions fused; the outputs an operator looks at written to a
+// directory. `patrolctl detect` is this; `patrolctl eval` adds the ground truth.
+
+#include <cstddef>
+#include <filesystem>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <vector>
+
+#include "core/detection/change_detector.hpp"
+#include "core/detection/fusion.hpp"
+#include "core/model/reference_model.hpp"
+#include "core/visibility/visibility_map.hpp"
+#include "hardware/dataset/dataset.hpp"
+
+namespace patrol::cli {
+
+struct PatrolRunOptions {
+  DetectionParams detection;
+  FusionParams fusion;
+  VisibilityParams visibility;
+  RegistrationParams registration;
+  /// Build and use the visibility map (unknown points, disappeared surfaces). Off: the
+  /// paper's detection.
+  bool use_visibility = true;
+  /// Write the per-scan difference clouds and crops (the fused report and map always).
+  bool per_scan_outputs = true;
+};
+
+/// Called for every scan after its detection (null when localisation failed), before its
+/// points are dropped: `patrolctl eval` scores the points against the ground truth here.
+using ScanHook =
+    std::function<void(const Scan& scan, const ModelRegistration& r, const ScanDetection* d)>;
+
+struct PatrolRun {
+  /// Per scan, as `patrolctl register --json` writes them (plus detection counts).
+  nlohmann::json registration_scans = nlohmann::json::array();
+  nlohmann::json detection_scans = nlohmann::json::array();
+  std::size_t trusted = 0;
+  FusionResult fusion;
+  /// Seconds per stage (totals and per-scan means) and bytes.
+  nlohmann::json timing = nlohmann::json::object();
+  std::size_t visibility_bytes = 0;
+};
+
+/// Runs the patrol `patrol` against `model`; `tour` (may be null) supplies the reference
+/// images for evidence crops. Writes into `out` (created): report.json, map.png,
+/// regions/region_N_{current,reference}.png and, with per_scan_outputs,
+/// scans/ID/difference.ply, scans/ID/region_N_{current,reference}.png.
+PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
+                     const DatasetReader* tour, const PatrolRunOptions& options,
+                     const std::filesystem::path& out, const ScanHook& hook = nullptr);
+
+/// Peak resident memory of this process so far, bytes.
+std::size_t peak_memory_bytes();
+
+}  // namespace patrol::cli
