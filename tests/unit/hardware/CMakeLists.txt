@@ -24,3 +24,4 @@ patrol_unit_test(test_world_ranges emulators/world_ranges_test.cpp
   LIBS patrol_emulators patrol_drivers patrol_sim_devices)
 patrol_unit_test(test_acquisition_on_emulators drivers/acquisition_on_emulators_test.cpp
   LIBS patrol_drivers patrol_emulators opencv_imgcodecs)
+patrol_unit_test(test_sim_paper_lab sim/paper_lab_test.cpp LIBS patrol_sim)
