@@ -2,15 +2,21 @@
 // model of 22 reference scans (the paper's tour) and one of 1000, and the bytes read
 // when loading the region around one pose of the large model. Run by hand:
 //   build/bench/bench_storage --benchmark_min_time=1
+// With PATROL_BENCH_MODEL=FILE (a model of `patrolctl model build`, e.g. paper_lab's tour)
+// the real model is stored and loaded whole too (store_model / load_model).
 // The NDT is a synthetic building (floor and walls, coloured) of the size a tour of that
 // many stops covers; reference scans carry `kFeatureBytes` of serialised features each
 // (1500 SIFT keypoints: 128-byte descriptor, 3D position, pixel).
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <random>
 
+#include "core/detection/model_views.hpp"
+#include "core/model/model_serialisation.hpp"
 #include "core/ndt/colour_ndt.hpp"
 #include "storage/model_repository.hpp"
 
@@ -133,7 +139,58 @@ BENCHMARK(BM_LoadModel)
     ->ArgNames({"scans", "region"})
     ->Unit(benchmark::kMillisecond);
 
+// A model built by patrolctl, stored whole with its visibility map, then loaded whole.
+void BM_RealModel(benchmark::State& state, const std::string& file, bool store) {
+  std::ifstream in(file, std::ios::binary);
+  const std::vector<std::uint8_t> bytes{std::istreambuf_iterator<char>(in), {}};
+  const ReferenceModel model = deserialise_model(bytes);
+  const VisibilityMap visibility = build_visibility(model);
+  const std::vector<std::optional<std::int64_t>> no_raw(model.size());
+  const auto path = std::filesystem::temp_directory_path() / "patrol_bench_real_model.db";
+  std::uintmax_t db_bytes = 0;
+  for (auto _ : state) {
+    if (store) {
+      state.PauseTiming();
+      for (const char* suffix : {"", "-wal", "-shm"})
+        std::filesystem::remove(path.string() + suffix);
+      state.ResumeTiming();
+    }
+    Database db(path);
+    ModelRepository models(db);
+    if (store) {
+      const auto m = models.create("lab", "{}", 0.0);
+      models.store_model(m.id, model, visibility, no_raw, 1.0);
+      db.checkpoint();
+    } else {
+      const auto m = models.find_by_name("lab");
+      benchmark::DoNotOptimize(models.load_model(m->id).size());
+      benchmark::DoNotOptimize(models.load_visibility(m->id)->size());
+    }
+    db_bytes = std::filesystem::file_size(path);
+  }
+  state.counters["scans"] = static_cast<double>(model.size());
+  state.counters["model_file_MB"] = static_cast<double>(bytes.size()) / 1e6;
+  state.counters["visibility_MB"] = static_cast<double>(visibility.serialise().size()) / 1e6;
+  state.counters["db_MB"] = static_cast<double>(db_bytes) / 1e6;
+}
+
 }  // namespace
 }  // namespace patrol::storage
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (const char* file = std::getenv("PATROL_BENCH_MODEL")) {
+    // Store first: the load case reads the database the store case left.
+    benchmark::RegisterBenchmark("BM_RealModel/store", patrol::storage::BM_RealModel,
+                                 std::string(file), true)
+        ->Unit(benchmark::kMillisecond)
+        ->Iterations(3);
+    benchmark::RegisterBenchmark("BM_RealModel/load", patrol::storage::BM_RealModel,
+                                 std::string(file), false)
+        ->Unit(benchmark::kMillisecond)
+        ->Iterations(5);
+  }
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,6 +1,6 @@
 add_executable(patrolctl main.cpp cli.cpp cloud_commands.cpp dataset_commands.cpp db_commands.cpp
   emulate_commands.cpp model_commands.cpp scan_commands.cpp token_commands.cpp
-  detect_commands.cpp patrol_run.cpp)
+  detect_commands.cpp patrol_run.cpp model_source.cpp)
 target_include_directories(patrolctl PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(patrolctl PRIVATE patrol_dataset patrol_storage patrol_api patrol_core
   patrol_emulators Boost::program_options nlohmann_json::nlohmann_json opencv_imgproc

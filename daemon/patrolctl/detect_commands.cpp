@@ -6,6 +6,7 @@
 
 #include "core/model/model_serialisation.hpp"
 #include "daemon/patrolctl/cli.hpp"
+#include "daemon/patrolctl/model_source.hpp"
 #include "daemon/patrolctl/patrol_run.hpp"
 
 namespace patrol::cli {
@@ -13,27 +14,22 @@ namespace po = boost::program_options;
 
 int detect_scans(const std::vector<std::string>& args) {
   po::options_description opt("options");
-  opt.add_options()("model", po::value<std::string>()->required(), "model file (model build)")(
-      "dataset", po::value<std::string>()->required(), "patrol scans to detect (dataset)")(
-      "out", po::value<std::string>()->required(), "directory for the outputs")(
+  add_model_source_options(opt);
+  opt.add_options()("dataset", po::value<std::string>()->required(),
+                    "patrol scans to detect (dataset)")("out", po::value<std::string>()->required(),
+                                                        "directory for the outputs")(
       "tour", po::value<std::string>(),
       "the tour dataset the model was built from: reference images for the evidence crops")(
       "no-visibility", "the paper's detection: no unknown space, no disappeared surfaces")(
       "no-scan-outputs", "write only the fused report and map, no per-scan clouds and crops");
   po::variables_map vm;
   if (!parse(args, opt, vm,
-             "patrolctl detect --model MODEL --dataset DIR --out DIR [--tour DIR] "
+             "patrolctl detect (--model FILE | --db FILE --model NAME) --dataset DIR --out DIR "
+             "[--tour DIR] "
              "[--no-visibility] [--no-scan-outputs]")) {
     return 0;
   }
-  const std::string model_file = option(vm, "model");
-  const ReferenceModel model = [&] {
-    try {
-      return deserialise_model(read_file(model_file, "--model"));
-    } catch (const ModelFormatError& e) {
-      throw std::runtime_error(model_file + ": " + e.what());
-    }
-  }();
+  const ReferenceModel model = load_model_source(vm);
   const DatasetReader patrol(option(vm, "dataset"));
   if (patrol.size() == 0)
     throw UsageError("--dataset: '" + option(vm, "dataset") + "' holds no scans");

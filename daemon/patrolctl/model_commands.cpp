@@ -17,6 +17,7 @@
 #include "core/model/model_serialisation.hpp"
 #include "core/scan/colourise.hpp"
 #include "daemon/patrolctl/cli.hpp"
+#include "daemon/patrolctl/model_source.hpp"
 #include "hardware/dataset/dataset.hpp"
 
 namespace patrol::cli {
@@ -64,7 +65,9 @@ int model_build(const std::vector<std::string>& args) {
   int max_width = FeatureParams{}.sift_max_width_px;
   po::options_description opt("options");
   opt.add_options()("dataset", po::value<std::string>()->required(), "recorded tour (dataset)")(
-      "out", po::value<std::string>()->required(), "model file to write")(
+      "out", po::value<std::string>(), "model file to write")(
+      "db", po::value<std::string>(), "store the model in this patrold database (with --name)")(
+      "name", po::value<std::string>(), "the model's name in --db")(
       "json", po::value<std::string>(), "also write the tour's placement and drift as JSON")(
       "sift-contrast", po::value(&contrast),
       "SIFT contrast threshold (default 0.04, Lowe's; small images may want 0.02)")(
@@ -74,8 +77,8 @@ int model_build(const std::vector<std::string>& args) {
       "reduce wider images to this width before SIFT (default 640; 0: never)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
-             "patrolctl model build --dataset DIR --out MODEL [--json OUT] [--sift-contrast C] "
-             "[--max-features N] [--sift-max-width W]")) {
+             "patrolctl model build --dataset DIR (--out MODEL | --db FILE --name NAME) "
+             "[--json OUT] [--sift-contrast C] [--max-features N] [--sift-max-width W]")) {
     return 0;
   }
   if (!(contrast > 0.0)) throw UsageError("--sift-contrast: must be positive");
@@ -83,6 +86,10 @@ int model_build(const std::vector<std::string>& args) {
   if (max_width < 0) throw UsageError("--sift-max-width: must not be negative");
   const std::string dir = option(vm, "dataset");
   const std::string out = option(vm, "out");
+  const std::string db_file = option(vm, "db");
+  const std::string name = option(vm, "name");
+  if (out.empty() && db_file.empty()) throw UsageError("give --out FILE or --db FILE --name NAME");
+  if (db_file.empty() != name.empty()) throw UsageError("--db and --name go together");
   const std::string json_out = option(vm, "json");
   const DatasetReader reader(dir);
   if (reader.size() == 0) throw UsageError("--dataset: '" + dir + "' holds no scans");
@@ -96,10 +103,11 @@ int model_build(const std::vector<std::string>& args) {
   Progress progress("building", static_cast<int>(reader.size()));
   nlohmann::json steps = nlohmann::json::array();
   double features_s = 0.0, register_s = 0.0;
+  std::vector<Scan> tour_scans;  // kept only for --db: their images are reference views
   for (std::size_t k = 0; k < reader.size(); ++k) {
     progress.update(static_cast<int>(k), "reading " + reader.scan_ids()[k]);
     const RawScan raw = reader.read(k);
-    const Scan scan = colourise(raw, reader.info().calibration);
+    Scan scan = colourise(raw, reader.info().calibration);
     progress.update(static_cast<int>(k), "features of " + raw.id);
     auto t0 = Clock::now();
     ScanFeatures features = extract_features(scan, params.features);
@@ -108,6 +116,7 @@ int model_build(const std::vector<std::string>& args) {
     t0 = Clock::now();
     const TourStep step = builder.add(scan, std::move(features));
     const double r_s = seconds_since(t0);
+    if (!db_file.empty()) tour_scans.push_back(std::move(scan));
     features_s += f_s;
     register_s += r_s;
     const ModelScanInfo& i = step.info;
@@ -145,15 +154,27 @@ int model_build(const std::vector<std::string>& args) {
   const ReferenceModel model = builder.finish(&ndt_stats);
   const double ndt_s = seconds_since(t0);
   const std::vector<std::uint8_t> bytes = serialise_model(model);
-  write_file(out, bytes);
+  if (!out.empty()) write_file(out, bytes);
+  if (!db_file.empty()) {
+    t0 = Clock::now();
+    const nlohmann::json params_json = {{"sift_contrast", contrast},
+                                        {"max_features", max_features},
+                                        {"sift_max_width", max_width},
+                                        {"dataset", dir}};
+    const std::int64_t id = store_model_in_db(db_file, name, params_json.dump(), model, tour_scans);
+    print_line(format("stored as model %lld '%s' in %s with its %zu tour scans in %.1f s",
+                      static_cast<long long>(id), name.c_str(), db_file.c_str(), tour_scans.size(),
+                      seconds_since(t0)));
+  }
 
   std::size_t registered = 0;
   for (const auto& i : model.info()) registered += i.placement == TourPlacement::kRegistered;
   print_line(
       format("model of %zu scans (%zu registered to the previous, %zu on odometry): "
-             "%zu Gaussians from %zu points in %.1f s; %.1f MB written to %s",
+             "%zu Gaussians from %zu points in %.1f s; %.1f MB as a model file%s",
              model.size(), registered, model.size() - registered - 1, ndt_stats.gaussians,
-             ndt_stats.input_points, ndt_s, static_cast<double>(bytes.size()) / 1e6, out.c_str()));
+             ndt_stats.input_points, ndt_s, static_cast<double>(bytes.size()) / 1e6,
+             out.empty() ? "" : (" written to " + out).c_str()));
   const TourDrift drift = tour_drift(model.info());
   nlohmann::json drift_json = nullptr;
   if (drift.first_to_last) {
@@ -193,14 +214,16 @@ int model_build(const std::vector<std::string>& args) {
 
 int register_scans(const std::vector<std::string>& args) {
   po::options_description opt("options");
-  opt.add_options()("model", po::value<std::string>()->required(), "model file (model build)")(
-      "dataset", po::value<std::string>()->required(), "dataset of scans to register")(
-      "json", po::value<std::string>(), "write the results as JSON")(
+  add_model_source_options(opt);
+  opt.add_options()("dataset", po::value<std::string>()->required(),
+                    "dataset of scans to register")("json", po::value<std::string>(),
+                                                    "write the results as JSON")(
       "estimator", po::value<std::string>(),
       "ransac (default: RANSAC, then the trimmed SVD) or trimmed-svd (the paper's alone)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
-             "patrolctl register --model MODEL --dataset DIR [--json OUT] [--estimator E]")) {
+             "patrolctl register (--model FILE | --db FILE --model NAME) --dataset DIR "
+             "[--json OUT] [--estimator E]")) {
     return 0;
   }
   const std::string model_file = option(vm, "model");
@@ -210,13 +233,7 @@ int register_scans(const std::vector<std::string>& args) {
   rp.estimator = parse_estimator(option(vm, "estimator", "ransac"));
 
   auto t0 = Clock::now();
-  const ReferenceModel model = [&] {
-    try {
-      return deserialise_model(read_file(model_file, "--model"));
-    } catch (const ModelFormatError& e) {
-      throw std::runtime_error(model_file + ": " + e.what());
-    }
-  }();
+  const ReferenceModel model = load_model_source(vm);
   print_line(format("model %s: %zu reference scans, %zu Gaussians, loaded in %.1f s",
                     model_file.c_str(), model.size(), model.ndt().gaussians().size(),
                     seconds_since(t0)));

@@ -4,3 +4,8 @@ target_compile_definitions(test_patrold_integration PRIVATE
   PATROLD_BINARY="$<TARGET_FILE:patrold>" PATROLCTL_BINARY="$<TARGET_FILE:patrolctl>")
 add_dependencies(test_patrold_integration patrold patrolctl)
 target_compile_options(test_patrold_integration PRIVATE -Wno-mismatched-new-delete)
+
+patrol_unit_test(test_patrolctl_db patrolctl_db_test.cpp LIBS nlohmann_json::nlohmann_json)
+target_include_directories(test_patrolctl_db PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_patrolctl_db PRIVATE PATROLCTL_BINARY="$<TARGET_FILE:patrolctl>")
+add_dependencies(test_patrolctl_db patrolctl)

@@ -1,0 +1,82 @@
+// patrolctl with a patrold database instead of model files (issue 6): a tour of the real
+// living-room RGB-D frames built into a database by name, checked, and the tour registered
+// against the stored model, as the daemon will.
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "tests/unit/storage/temp_dir.hpp"
+
+namespace {
+
+using patrol::testing::TempDir;
+
+struct Run {
+  int code = -1;
+  std::string output;
+};
+
+// Runs patrolctl with `args` (a shell word list of our own paths), stdout and stderr joined.
+Run patrolctl(const std::string& args) {
+  const std::string command = std::string(PATROLCTL_BINARY) + " " + args + " 2>&1";
+  Run r;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (pipe == nullptr) return r;
+  char buffer[4096];
+  while (const std::size_t n = std::fread(buffer, 1, sizeof buffer, pipe))
+    r.output.append(buffer, n);
+  const int status = ::pclose(pipe);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+TEST(PatrolctlDb, ATourBuiltIntoADatabaseRegistersAgainstTheStoredModel) {
+  TempDir dir;
+  const std::string room = std::string(PATROL_TESTDATA_DIR) + "/real-rgbd/living-room";
+  const std::string tour = (dir / "tour").string();
+  const std::string db = (dir / "patrol.db").string();
+  Run r = patrolctl("dataset import-rgbd --in " + room + " --out " + tour +
+                    " --intrinsics 518,519,325.5,253.5 --depth-scale 1000");
+  ASSERT_EQ(r.code, 0) << r.output;
+
+  // 640x480 frames want the lower SIFT contrast threshold (as model_builder_test).
+  r = patrolctl("model build --dataset " + tour + " --db " + db +
+                " --name room --sift-contrast 0.02");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("stored as model 1 'room'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("with its 5 tour scans"), std::string::npos) << r.output;
+
+  r = patrolctl("db check --db " + db);
+  EXPECT_EQ(r.code, 0) << r.output;
+
+  const std::string json = (dir / "register.json").string();
+  r = patrolctl("register --db " + db + " --model room --dataset " + tour + " --json " + json);
+  ASSERT_EQ(r.code, 0) << r.output;
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(json));
+  // Each tour frame is in the model: the similarity filter picks it and registers it onto
+  // itself, so every one is trusted and lands within a millimetre of its own pose.
+  EXPECT_EQ(j.at("summary").at("total").get<int>(), 5);
+  EXPECT_EQ(j.at("summary").at("trusted").get<int>(), 5);
+  for (const auto& s : j.at("scans")) {
+    EXPECT_EQ(s.at("reference_scan"), s.at("scan"));
+    EXPECT_LT(s.at("translation_error_m").get<double>(), 1e-3) << s.dump();
+  }
+
+  // The same name again is refused, and the stored model is untouched.
+  r = patrolctl("model build --dataset " + tour + " --db " + db + " --name room");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("already holds a model named 'room'"), std::string::npos) << r.output;
+  r = patrolctl("register --db " + db + " --model kitchen --dataset " + tour);
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("holds no model named 'kitchen'"), std::string::npos) << r.output;
+  r = patrolctl("model build --dataset " + tour + " --db " + db);
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("--db and --name go together"), std::string::npos) << r.output;
+}
+
+}  // namespace
