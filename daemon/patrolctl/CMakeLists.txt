@@ -6,7 +6,7 @@ target_link_libraries(patrolctl PRIVATE patrol_dataset patrol_storage patrol_api
   patrol_emulators Boost::program_options nlohmann_json::nlohmann_json opencv_imgproc
   opencv_imgcodecs patrol_warnings)
 if(TARGET patrol_sim_devices)
-  target_sources(patrolctl PRIVATE sim_commands.cpp)
+  target_sources(patrolctl PRIVATE sim_commands.cpp eval_commands.cpp)
   target_link_libraries(patrolctl PRIVATE patrol_sim_devices patrol_hardware opencv_imgcodecs)
 else()
   target_sources(patrolctl PRIVATE sim_unavailable.cpp)

@@ -91,6 +91,7 @@ int cloud_render(const std::vector<std::string>& args);
 int model_build(const std::vector<std::string>& args);
 int register_scans(const std::vector<std::string>& args);
 int detect_scans(const std::vector<std::string>& args);
+int eval_scene(const std::vector<std::string>& args);
 int emulate_lms200(const std::vector<std::string>& args);
 int emulate_ptu(const std::vector<std::string>& args);
 int token_create(const std::vector<std::string>& args);

@@ -30,6 +30,8 @@ const std::map<std::string, Entry>& commands() {
       {"model build", {model_build, "build the reference model of a recorded tour"}},
       {"register",
        {register_scans, "register every scan of a dataset against a model, no pose estimate"}},
+      {"eval",
+       {eval_scene, "teach, patrol, register, detect and fuse a simulated scene; score it"}},
       {"detect",
        {detect_scans, "detect changes in a dataset against a model: clouds, regions, map"}},
       {"emulate lms200", {emulate_lms200, "emulate a SICK LMS 200 seeing a scene, on a pty"}},

@@ -17,6 +17,7 @@
 #include "core/model/model_serialisation.hpp"
 #include "core/scan/colourise.hpp"
 #include "daemon/patrolctl/cli.hpp"
+#include "daemon/patrolctl/patrol_run.hpp"
 #include "hardware/dataset/dataset.hpp"
 
 namespace patrol::cli {
@@ -42,18 +43,6 @@ PoseEstimator parse_estimator(const std::string& s) {
   if (s == "ransac") return PoseEstimator::kRansacThenTrimmedSvd;
   if (s == "trimmed-svd") return PoseEstimator::kTrimmedSvd;
   throw UsageError("--estimator: must be ransac or trimmed-svd, got '" + s + "'");
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  if (v.size() % 2 == 1) return *mid;
-  return 0.5 * (*mid + *std::max_element(v.begin(), mid));
-}
-
-nlohmann::json number_or_null(const std::vector<double>& v, double x) {
-  return v.empty() ? nlohmann::json(nullptr) : nlohmann::json(x);
 }
 
 }  // namespace
@@ -225,8 +214,7 @@ int register_scans(const std::vector<std::string>& args) {
 
   Progress progress("registering", static_cast<int>(reader.size()));
   nlohmann::json scans = nlohmann::json::array();
-  std::vector<double> terr, rerr, pipeline_s;
-  std::size_t trusted = 0;
+  std::vector<double> pipeline_s;
   for (std::size_t k = 0; k < reader.size(); ++k) {
     progress.update(static_cast<int>(k), "reading " + reader.scan_ids()[k]);
     const RawScan raw = reader.read(k);
@@ -243,32 +231,8 @@ int register_scans(const std::vector<std::string>& args) {
     const double register_s = seconds_since(t0);
     pipeline_s.push_back(features_s + register_s);
     const RegistrationResult& g = r.registration;
-    const RegistrationEvidence& e = g.evidence;
-    const auto errors = registration_errors(model, r, scan.T_world_robot_true);
-    if (g.trusted) {
-      ++trusted;
-      if (errors) {
-        terr.push_back(errors->relative.translation_m);
-        rerr.push_back(errors->relative.rotation_deg);
-      }
-    }
-    std::string line =
-        format("scan %s -> %s: %s", raw.id.c_str(), g.reference ? g.reference_id.c_str() : "-",
-               g.trusted ? "trusted" : "NOT TRUSTED (localisation failed)");
-    line += format(" [%s], S %.3f, matches %zu, 3D %zu, inliers %zu, rmse %.4f m, overlap %.2f",
-                   g.explanation.c_str(), e.similarity, e.matches, e.correspondences, e.inliers,
-                   e.inlier_rmse_m, e.overlap);
-    if (errors) {
-      line += format("; error %.3f m %.2f deg", errors->relative.translation_m,
-                     errors->relative.rotation_deg);
-      if (errors->in_model) {
-        line += format(" (in the model frame %.3f m %.2f deg)", errors->in_model->translation_m,
-                       errors->in_model->rotation_deg);
-      }
-    }
-    line += format(" (%.2f s)", features_s + register_s);
-    print_line(line);
-
+    nlohmann::json s = registration_scan_json(model, raw.id, r, scan.T_world_robot_true);
+    print_line(registration_line(s) + format(" (%.2f s)", features_s + register_s));
     nlohmann::json candidates = nlohmann::json::array();
     for (const ScanCandidate& c : g.candidates) {
       candidates.push_back({{"reference_scan", model.info(c.reference).id},
@@ -276,37 +240,8 @@ int register_scans(const std::vector<std::string>& args) {
                             {"matches", c.matches},
                             {"similarity", c.similarity}});
     }
-    nlohmann::json s = {
-        {"scan", raw.id},
-        {"reference_scan", g.reference ? nlohmann::json(g.reference_id) : nlohmann::json(nullptr)},
-        {"trusted", g.trusted},
-        {"reason", to_string(g.reason)},
-        {"explanation", g.explanation},
-        {"similarity", e.similarity},
-        {"matches", e.matches},
-        {"correspondences", e.correspondences},
-        {"inliers", e.inliers},
-        {"rmse_m", e.inlier_rmse_m},
-        {"overlap", e.overlap},
-        {"translation_std_m", e.translation_std_m},
-        {"rotation_std_deg", e.rotation_std_deg},
-        {"translation_error_m", nullptr},
-        {"rotation_error_deg", nullptr},
-        {"model_translation_error_m", nullptr},
-        {"model_rotation_error_deg", nullptr},
-        {"T_ref_current", pose_json(g.T_ref_current)},
-        {"T_model_robot", pose_json(r.T_model_robot)},
-        {"candidates", candidates},
-        {"seconds",
-         {{"colourise", colourise_s}, {"features", features_s}, {"register", register_s}}}};
-    if (errors) {
-      s["translation_error_m"] = errors->relative.translation_m;
-      s["rotation_error_deg"] = errors->relative.rotation_deg;
-      if (errors->in_model) {
-        s["model_translation_error_m"] = errors->in_model->translation_m;
-        s["model_rotation_error_deg"] = errors->in_model->rotation_deg;
-      }
-    }
+    s["candidates"] = candidates;
+    s["seconds"] = {{"colourise", colourise_s}, {"features", features_s}, {"register", register_s}};
     scans.push_back(std::move(s));
   }
   progress.update(static_cast<int>(reader.size()), "done");
@@ -315,33 +250,11 @@ int register_scans(const std::vector<std::string>& args) {
                                       ? 0.0
                                       : std::accumulate(pipeline_s.begin(), pipeline_s.end(), 0.0) /
                                             static_cast<double>(pipeline_s.size());
-  const double tmax = terr.empty() ? 0.0 : *std::max_element(terr.begin(), terr.end());
-  const double rmax = rerr.empty() ? 0.0 : *std::max_element(rerr.begin(), rerr.end());
-  std::string summary = format("%zu of %zu trusted", trusted, reader.size());
-  if (!terr.empty()) {
-    summary += format(
-        "; over the trusted with true poses: median %.3f m %.2f deg, worst %.3f m "
-        "%.2f deg",
-        median(terr), median(rerr), tmax, rmax);
-  }
-  summary += format("; %.2f s per scan (features + registration)", seconds_per_scan);
-  print_line(summary);
+  const nlohmann::json summary =
+      registration_summary_json(scans, seconds_per_scan, option(vm, "estimator", "ransac"));
+  print_line(registration_summary_line(summary));
   if (!json_out.empty()) {
-    const nlohmann::json j = {
-        {"scans", scans},
-        {"summary",
-         {{"trusted", trusted},
-          {"total", reader.size()},
-          {"median_translation_error_m", number_or_null(terr, median(terr))},
-          {"median_rotation_error_deg", number_or_null(rerr, median(rerr))},
-          {"max_translation_error_m", number_or_null(terr, tmax)},
-          {"max_rotation_error_deg", number_or_null(rerr, rmax)},
-          {"errors_over",
-           "trusted scans with true poses; translation_error_m is against the "
-           "chosen reference scan's true pose, model_translation_error_m in the "
-           "model frame tied to the world at the first reference scan"},
-          {"seconds_per_scan", seconds_per_scan},
-          {"estimator", option(vm, "estimator", "ransac")}}}};
+    const nlohmann::json j = {{"scans", scans}, {"summary", summary}};
     std::ofstream out(json_out);
     out << j.dump(2) << "\n";
     if (!out) throw std::runtime_error("cannot write '" + json_out + "'");

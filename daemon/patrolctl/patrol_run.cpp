@@ -9,6 +9,7 @@
 #include <unordered_map>
 
 #include "core/cloud/ply.hpp"
+#include "core/detection/evaluation.hpp"
 #include "core/detection/model_views.hpp"
 #include "core/detection/report.hpp"
 #include "core/features/scan_features.hpp"
@@ -76,9 +77,11 @@ std::vector<ReferenceView> tour_views(const ReferenceModel& model, const Dataset
   return views;
 }
 
-nlohmann::json registration_json(const ReferenceModel& model, const std::string& id,
-                                 const ModelRegistration& r,
-                                 const std::optional<Transform>& T_world_true) {
+}  // namespace
+
+nlohmann::json registration_scan_json(const ReferenceModel& model, const std::string& id,
+                                      const ModelRegistration& r,
+                                      const std::optional<Transform>& T_world_true) {
   const RegistrationResult& g = r.registration;
   const RegistrationEvidence& e = g.evidence;
   nlohmann::json s = {
@@ -112,7 +115,73 @@ nlohmann::json registration_json(const ReferenceModel& model, const std::string&
   return s;
 }
 
-}  // namespace
+std::string registration_line(const nlohmann::json& s) {
+  const auto num = [&](const char* key) { return s[key].is_number() ? s[key].get<double>() : 0.0; };
+  const std::string ref =
+      s["reference_scan"].is_string() ? s["reference_scan"].get<std::string>() : "-";
+  std::string line =
+      format("scan %s -> %s: %s", s["scan"].get<std::string>().c_str(), ref.c_str(),
+             s["trusted"].get<bool>() ? "trusted" : "NOT TRUSTED (localisation failed)");
+  line += format(" [%s], S %.3f, matches %zu, 3D %zu, inliers %zu, rmse %.4f m, overlap %.2f",
+                 s["explanation"].get<std::string>().c_str(), num("similarity"),
+                 s["matches"].get<std::size_t>(), s["correspondences"].get<std::size_t>(),
+                 s["inliers"].get<std::size_t>(), num("rmse_m"), num("overlap"));
+  if (s["translation_error_m"].is_number()) {
+    line +=
+        format("; error %.3f m %.2f deg", num("translation_error_m"), num("rotation_error_deg"));
+    if (s["model_translation_error_m"].is_number()) {
+      line += format(" (in the model frame %.3f m %.2f deg)", num("model_translation_error_m"),
+                     num("model_rotation_error_deg"));
+    }
+  }
+  return line;
+}
+
+nlohmann::json registration_summary_json(const nlohmann::json& scans, double seconds_per_scan,
+                                         std::string_view estimator) {
+  std::vector<double> terr, rerr;
+  std::size_t trusted = 0;
+  for (const nlohmann::json& s : scans) {
+    if (!s.value("trusted", false)) continue;
+    ++trusted;
+    if (s["translation_error_m"].is_number()) {
+      terr.push_back(s["translation_error_m"].get<double>());
+      rerr.push_back(s["rotation_error_deg"].get<double>());
+    }
+  }
+  const ErrorSummary t = summarise_errors(terr);
+  const ErrorSummary r = summarise_errors(rerr);
+  const auto number = [](const std::optional<double>& x) {
+    return x ? nlohmann::json(*x) : nlohmann::json(nullptr);
+  };
+  return {{"trusted", trusted},
+          {"total", scans.size()},
+          {"median_translation_error_m", number(t.median)},
+          {"median_rotation_error_deg", number(r.median)},
+          {"max_translation_error_m", number(t.max)},
+          {"max_rotation_error_deg", number(r.max)},
+          {"errors_over",
+           "trusted scans with true poses; translation_error_m is against the "
+           "chosen reference scan's true pose, model_translation_error_m in the "
+           "model frame tied to the world at the first reference scan"},
+          {"seconds_per_scan", seconds_per_scan},
+          {"estimator", estimator}};
+}
+
+std::string registration_summary_line(const nlohmann::json& summary) {
+  std::string line = format("%zu of %zu trusted", summary["trusted"].get<std::size_t>(),
+                            summary["total"].get<std::size_t>());
+  if (summary["median_translation_error_m"].is_number()) {
+    line +=
+        format("; over the trusted with true poses: median %.3f m %.2f deg, worst %.3f m %.2f deg",
+               summary["median_translation_error_m"].get<double>(),
+               summary["median_rotation_error_deg"].get<double>(),
+               summary["max_translation_error_m"].get<double>(),
+               summary["max_rotation_error_deg"].get<double>());
+  }
+  return line + format("; %.2f s per scan (features + registration)",
+                       summary["seconds_per_scan"].get<double>());
+}
 
 std::size_t peak_memory_bytes() {
   rusage u{};
@@ -152,15 +221,23 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     const RawScan raw = patrol.read(k);
     t0 = Clock::now();
     const Scan scan = colourise(raw, patrol.info().calibration);
-    colourise_s += seconds_since(t0);
+    const double colourise_s_k = seconds_since(t0);
+    colourise_s += colourise_s_k;
     progress.update(static_cast<int>(k), "registering " + raw.id);
     t0 = Clock::now();
     const ScanFeatures f = extract_features(scan, model.settings().features);
-    features_s += seconds_since(t0);
+    const double features_s_k = seconds_since(t0);
+    features_s += features_s_k;
     t0 = Clock::now();
     const ModelRegistration r = register_to_model(f, scan.points, model, options.registration);
-    register_s += seconds_since(t0);
-    run.registration_scans.push_back(registration_json(model, raw.id, r, scan.T_world_robot_true));
+    const double register_s_k = seconds_since(t0);
+    register_s += register_s_k;
+    run.registration_scans.push_back(
+        registration_scan_json(model, raw.id, r, scan.T_world_robot_true));
+    run.registration_scans.back()["seconds"] = {
+        {"colourise", colourise_s_k}, {"features", features_s_k}, {"register", register_s_k}};
+    print_line(registration_line(run.registration_scans.back()) +
+               format(" (%.2f s)", features_s_k + register_s_k));
     if (!r.registration.trusted) {
       // Localisation failed: never change alarms from an untrusted pose.
       print_line(format("scan %s: localisation failed (%s), not detected", raw.id.c_str(),

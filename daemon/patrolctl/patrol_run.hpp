@@ -8,6 +8,9 @@
 #include <filesystem>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/detection/change_detector.hpp"
@@ -53,6 +56,20 @@ struct PatrolRun {
 PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
                      const DatasetReader* tour, const PatrolRunOptions& options,
                      const std::filesystem::path& out, const ScanHook& hook = nullptr);
+
+/// One registered scan as `patrolctl register --json` writes it: scan, reference_scan,
+/// trusted, reason, evidence, and, where the scan has a true pose, the errors (else null).
+nlohmann::json registration_scan_json(const ReferenceModel& model, const std::string& id,
+                                      const ModelRegistration& r,
+                                      const std::optional<Transform>& T_world_true);
+/// The one-line report of a registration_scan_json.
+std::string registration_line(const nlohmann::json& scan);
+/// The "summary" of `patrolctl register --json` over registration_scan_json entries:
+/// trusted/total, median and worst errors over the trusted scans with true poses.
+nlohmann::json registration_summary_json(const nlohmann::json& scans, double seconds_per_scan,
+                                         std::string_view estimator);
+/// The one-line report of a registration_summary_json.
+std::string registration_summary_line(const nlohmann::json& summary);
 
 /// Peak resident memory of this process so far, bytes.
 std::size_t peak_memory_bytes();

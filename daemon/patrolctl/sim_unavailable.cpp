@@ -8,4 +8,7 @@ int sim_record(const std::vector<std::string>&) {
 int sim_render(const std::vector<std::string>&) {
   throw std::runtime_error("this build has no simulator (hardware/sim)");
 }
+int eval_scene(const std::vector<std::string>&) {
+  throw std::runtime_error("this build has no simulator (hardware/sim)");
+}
 }  // namespace patrol::cli
