@@ -18,6 +18,7 @@ add_library(patrol_api
   target.cpp
   routes/alarms.cpp
   routes/jobs.cpp
+  routes/pipeline.cpp
   routes/static_files.cpp
   routes/system.cpp
   routes/webhooks.cpp

@@ -100,6 +100,22 @@ std::optional<std::int64_t> JsonFields::optional_int(const std::string& key, std
   return n;
 }
 
+std::optional<double> JsonFields::optional_number(const std::string& key, double min, double max) {
+  const nlohmann::json* v = member(key);
+  if (v == nullptr) return std::nullopt;
+  if (!v->is_number()) {
+    throw invalid_field(key, std::string("must be a number, not ") + v->type_name());
+  }
+  const double x = v->get<double>();
+  if (!(x >= min && x <= max)) {
+    throw invalid_field(key,
+                        "must be between " + std::to_string(min) + " and " + std::to_string(max));
+  }
+  return x;
+}
+
+const nlohmann::json* JsonFields::optional_member(const std::string& key) { return member(key); }
+
 void JsonFields::reject_unknown() const {
   for (const auto& [key, value] : object_.items()) {
     if (known_.count(key) == 0) throw invalid_field(key, "is not a known field");

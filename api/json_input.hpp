@@ -26,6 +26,10 @@ class JsonFields {
   std::optional<bool> optional_bool(const std::string& key);
   std::optional<std::int64_t> optional_int(const std::string& key, std::int64_t min,
                                            std::int64_t max);
+  /// A finite number in [min, max].
+  std::optional<double> optional_number(const std::string& key, double min, double max);
+  /// Any member (null counts as absent), for values with a structure of their own.
+  const nlohmann::json* optional_member(const std::string& key);
   /// Throws for the first member that no accessor above asked for.
   void reject_unknown() const;
 

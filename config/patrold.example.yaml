@@ -11,6 +11,8 @@ hardware:
   mode: sim                   # sim | devices
   sim:
     scene: hardware/sim/scenes/paper_lab.json
+    variant: reference          # reference | changed | relit (PUT /api/v1/sim/world switches it)
+    seed: 1                     # sensor noise and odometry drift
 api:
   io_threads: 2
   allow_anonymous_loopback: true

@@ -15,7 +15,8 @@ packages=(
 for group in "$@"; do
   case "$group" in
     pcl) packages+=(libpcl-dev) ;;
-    *) echo "install-deps.sh: unknown group '$group' (known: pcl)" >&2; exit 2 ;;
+    demo) packages+=(curl jq) ;;  # scripts/run-demo.sh drives the API with them
+    *) echo "install-deps.sh: unknown group '$group' (known: pcl, demo)" >&2; exit 2 ;;
   esac
 done
 

@@ -6,6 +6,7 @@
 
 #include "api/event_hub.hpp"
 #include "api/metrics.hpp"
+#include "api/pipeline_service.hpp"
 #include "api/router.hpp"
 #include "api/services.hpp"
 #include "storage/database.hpp"
@@ -27,6 +28,8 @@ struct RouteDeps {
   std::function<double()> now;  ///< Unix time, seconds
   /// The dashboard's files, served under /ui/; nullopt serves none.
   std::optional<std::filesystem::path> web_root;
+  /// The teach / patrol pipeline; null: its routes answer 503.
+  PipelineService* pipeline = nullptr;
 };
 
 void add_system_routes(Router& router, RouteDeps& deps);
@@ -34,6 +37,8 @@ void add_alarm_routes(Router& router, RouteDeps& deps);
 void add_webhook_routes(Router& router, RouteDeps& deps);
 void add_job_routes(Router& router, RouteDeps& deps);
 void add_static_routes(Router& router, RouteDeps& deps);
+/// Models, patrols, detections, alarm evidence and the simulated world.
+void add_pipeline_routes(Router& router, RouteDeps& deps);
 /// Every route above, in one call.
 void add_all_routes(Router& router, RouteDeps& deps);
 

@@ -90,6 +90,7 @@ void add_all_routes(Router& router, RouteDeps& deps) {
   add_alarm_routes(router, deps);
   add_webhook_routes(router, deps);
   add_job_routes(router, deps);
+  add_pipeline_routes(router, deps);
   add_static_routes(router, deps);
 }
 

@@ -3,10 +3,11 @@
 pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 find_package(yaml-cpp REQUIRED)
 add_library(patrol_service app.cpp config.cpp job_pool.cpp logging.cpp operations.cpp
-  systemd_notify.cpp)
+  pipeline.cpp sim_hardware.cpp systemd_notify.cpp)
 target_include_directories(patrol_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(patrol_service PRIVATE PATROL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(patrol_service
-  PUBLIC patrol_api patrol_webhooks patrol_storage yaml-cpp
-  PRIVATE PkgConfig::LIBSYSTEMD patrol_warnings)
+  PUBLIC patrol_api patrol_webhooks patrol_storage patrol_sim_devices patrol_hardware patrol_core
+         yaml-cpp
+  PRIVATE opencv_imgcodecs PkgConfig::LIBSYSTEMD patrol_warnings)
 target_compile_options(patrol_service PRIVATE -Wno-mismatched-new-delete)

@@ -20,6 +20,8 @@
 #include "daemon/service/job_pool.hpp"
 #include "daemon/service/logging.hpp"
 #include "daemon/service/operations.hpp"
+#include "daemon/service/pipeline.hpp"
+#include "daemon/service/sim_hardware.hpp"
 #include "daemon/service/systemd_notify.hpp"
 #include "daemon/webhooks/dispatcher.hpp"
 #include "storage/counts.hpp"
@@ -185,6 +187,30 @@ int run_daemon(const Config& config, const std::optional<std::filesystem::path>&
   Operations operations(config, db, jobs, dispatcher, dispatcher_io, destination_policy(config),
                         unix_now);
 
+  // The hardware: in simulation the scene's world and the simulated rig, owned by one
+  // thread. It is up (world built) before READY=1.
+  std::unique_ptr<SimHardware> hardware;
+  if (config.hardware_mode == "sim") {
+    notifier.status("building the simulated world");
+    const auto t0 = std::chrono::steady_clock::now();
+    SimHardwareParams hp;
+    hp.scene = config.sim_scene;
+    hp.variant = config.sim_variant;
+    hp.seed = config.sim_seed;
+    hardware = std::make_unique<SimHardware>(hp);
+    log()->info("simulated hardware up: scene '{}' ({}), variant '{}', built in {:.1f} s",
+                hardware->scene().name, config.sim_scene.string(), config.sim_variant,
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    metrics.set("patrol_hardware_up", {{"mode", config.hardware_mode}}, 1);
+  } else {
+    log()->warn(
+        "hardware.mode 'devices': the acquisition pipeline drives simulated devices "
+        "only so far; acquisitions are answered 503");
+  }
+  Pipeline pipeline(db, jobs, hardware.get(), PipelineParams{}, unix_now, events_committed,
+                    metrics);
+  operations.set_pipeline(&pipeline);
+
   metrics.add_collector([&db, &hub](api::Metrics& m) {
     const storage::Counts c = storage::read_counts(db);
     m.set("patrol_alarms", {{"state", "open"}}, static_cast<double>(c.alarms_open));
@@ -199,8 +225,16 @@ int run_daemon(const Config& config, const std::optional<std::filesystem::path>&
   api::Authenticator auth(tokens, anonymous);
   api::TicketStore tickets(config.limits.ticket_ttl, config.limits.max_tickets);
   api::Router router(auth, tickets, metrics, config.limits);
-  api::RouteDeps deps{db,       jobs,           operations, metrics, tickets, hub, events_committed,
-                      unix_now, config.web_root};
+  api::RouteDeps deps{db,
+                      jobs,
+                      operations,
+                      metrics,
+                      tickets,
+                      hub,
+                      events_committed,
+                      unix_now,
+                      config.web_root,
+                      &pipeline};
   api::add_all_routes(router, deps);
 
   std::optional<api::TlsFiles> tls;

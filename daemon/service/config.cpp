@@ -126,6 +126,14 @@ const std::map<std::string, Setter>& setters() {
          c.hardware_mode = v;
        }},
       {"hardware.sim.scene", path(&Config::sim_scene)},
+      {"hardware.sim.variant",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         c.sim_variant = scalar<std::string>(n, where, "a variant name");
+         if (c.sim_variant.empty()) throw ConfigError(where + ": must not be empty");
+       }},
+      {"hardware.sim.seed",
+       integer_at([](Config& c, long long v) { c.sim_seed = static_cast<std::uint64_t>(v); }, 0,
+                  (1LL << 62))},
       {"api.io_threads", integer(&Config::io_threads, 1, 64)},
       {"api.allow_anonymous_loopback", boolean(&Config::allow_anonymous_loopback)},
       {"api.web_root", optional_path(&Config::web_root)},

@@ -35,6 +35,10 @@ struct Config {
   // --- hardware
   std::string hardware_mode = "sim";  ///< "sim" (simulated devices) or "devices" (real)
   std::filesystem::path sim_scene = "hardware/sim/scenes/paper_lab.json";
+  /// The scene variant the simulated world starts in ("reference", "changed", ...);
+  /// PUT /api/v1/sim/world switches it while the daemon runs.
+  std::string sim_variant = "reference";
+  std::uint64_t sim_seed = 1;  ///< seed of the simulated sensor noise and odometry drift
 
   // --- api
   int io_threads = 2;

@@ -103,8 +103,15 @@ void JobPool::run(Pending job) {
     result = job.work(ctx);
     outcome = storage::JobState::kSucceeded;
   } catch (const JobCancelled&) {
-    outcome = storage::JobState::kCancelled;
-    error = "cancelled";
+    bool stopping = false;
+    {
+      std::lock_guard lock(mutex_);
+      stopping = stopping_;
+    }
+    // Stopped by a shutdown, the job did not do what it was asked: failed, and said why
+    // (what it stored so far stays, e.g. the stops of a patrol run, which can resume).
+    outcome = stopping ? storage::JobState::kFailed : storage::JobState::kCancelled;
+    error = stopping ? "interrupted: the daemon shut down while the job ran" : "cancelled";
   } catch (const std::exception& e) {
     outcome = storage::JobState::kFailed;
     error = e.what();

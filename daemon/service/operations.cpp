@@ -42,25 +42,26 @@ nlohmann::json Operations::status() {
   const storage::Counts counts = storage::read_counts(db_);
   const JobPool::Stats jobs = jobs_.stats();
   std::error_code ec;
+  nlohmann::json pipeline = pipeline_ != nullptr ? pipeline_->status() : nlohmann::json::object();
+  nlohmann::json hardware = {
+      {"mode", config_.hardware_mode},
+      {"scene", config_.hardware_mode == "sim" ? nlohmann::json(config_.sim_scene.string())
+                                               : nlohmann::json(nullptr)},
+      {"acquisition", "not integrated"},
+      {"devices", nlohmann::json::array()}};
+  if (pipeline.contains("hardware")) hardware.update(pipeline["hardware"]);
   return {
       {"version", PATROL_VERSION},
       {"state", state_},
       {"uptime_s",
        std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count()},
-      {"hardware",
-       {{"mode", config_.hardware_mode},
-        {"scene", config_.hardware_mode == "sim" ? nlohmann::json(config_.sim_scene.string())
-                                                 : nlohmann::json(nullptr)},
-        // The acquisition pipeline is not part of this build yet: no device is opened,
-        // and the status says so rather than report devices that are not there.
-        {"acquisition", "not integrated"},
-        {"devices", nlohmann::json::array()}}},
+      {"hardware", hardware},
       {"jobs",
        {{"workers", jobs.workers},
         {"queue_capacity", jobs.capacity},
         {"queued", jobs.queued},
         {"running", jobs.running}}},
-      {"patrol", nullptr},
+      {"patrol", pipeline.value("patrol", nlohmann::json(nullptr))},
       {"alarms",
        {{"open", counts.alarms_open},
         {"acknowledged", counts.alarms_acknowledged},

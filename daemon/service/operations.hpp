@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <functional>
 
+#include "api/pipeline_service.hpp"
 #include "api/services.hpp"
 #include "daemon/service/config.hpp"
 #include "daemon/service/job_pool.hpp"
@@ -30,6 +31,8 @@ class Operations : public api::DaemonService {
 
   /// What /status says about the daemon's own state ("starting", "ready", "stopping").
   void set_state(std::string state) { state_ = std::move(state); }
+  /// The pipeline whose hardware and patrol /status reports (may stay null).
+  void set_pipeline(api::PipelineService* pipeline) { pipeline_ = pipeline; }
 
  private:
   const Config& config_;
@@ -41,6 +44,7 @@ class Operations : public api::DaemonService {
   std::function<double()> now_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
   std::string state_ = "starting";
+  api::PipelineService* pipeline_ = nullptr;
 };
 
 /// The destination policy of the webhook configuration keys; ConfigError for a bad network.

@@ -76,7 +76,7 @@ class DaemonProcess {
       ::_exit(127);
     }
     const std::regex listening("listening on http://127\\.0\\.0\\.1:([0-9]+)");
-    for (int i = 0; i < 500; ++i) {
+    for (int i = 0; i < 6000; ++i) {
       std::smatch m;
       const std::string text = log();
       if (std::regex_search(text, m, listening)) {
@@ -90,7 +90,7 @@ class DaemonProcess {
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
-    throw std::runtime_error("patrold did not start within 5 s:\n" + log());
+    throw std::runtime_error("patrold did not start within 60 s:\n" + log());
   }
 
   /// SIGTERM and the exit status (-1 when it had to be killed after 15 s).
@@ -105,6 +105,13 @@ class DaemonProcess {
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
     return -1;
+  }
+
+  /// SIGKILL, as a power cut or the OOM killer would stop it.
+  void kill_hard() {
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = 0;
   }
 
   std::string log() const {

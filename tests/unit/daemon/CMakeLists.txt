@@ -4,3 +4,4 @@ patrol_unit_test(test_webhook_dispatcher webhooks/dispatcher_test.cpp LIBS patro
 target_compile_options(test_webhook_dispatcher PRIVATE -Wno-mismatched-new-delete)
 patrol_unit_test(test_daemon_config service/config_test.cpp LIBS patrol_service)
 patrol_unit_test(test_job_pool service/job_pool_test.cpp LIBS patrol_service)
+patrol_unit_test(test_sim_hardware service/sim_hardware_test.cpp LIBS patrol_service)

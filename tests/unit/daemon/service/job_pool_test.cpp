@@ -127,6 +127,25 @@ TEST(JobPool, ShutdownRecordsAJobThatWillNotStopAsFailed) {
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
 }
 
+TEST(JobPool, AJobStoppedByShutdownAtACheckpointIsFailedNotCancelled) {
+  Pool p;
+  std::atomic<bool> started{false};
+  const auto id = p.pool.submit("t", {}, [&](JobContext& ctx) {
+    started = true;
+    for (;;) {
+      ctx.checkpoint();
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return nlohmann::json{};
+  });
+  while (!started) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  EXPECT_TRUE(p.pool.shutdown(std::chrono::milliseconds(2000)));
+  const auto job = *p.pool.find(id);
+  // Nobody cancelled it: it did not do its work because the daemon stopped.
+  EXPECT_EQ(job.state, storage::JobState::kFailed);
+  EXPECT_NE(job.error->find("shut down"), std::string::npos) << *job.error;
+}
+
 TEST(JobRepository, UnfinishedJobsOfACrashedRunAreFailed) {
   TempDir dir;
   storage::Database db(dir / "p.db");

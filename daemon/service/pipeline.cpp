@@ -1,0 +1,993 @@
+#include "daemon/service/pipeline.hpp"
+
+#include <chrono>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "api/log.hpp"
+#include "api/problem.hpp"
+#include "core/cloud/ply.hpp"
+#include "core/cloud/transform.hpp"
+#include "core/cloud/voxel_filter.hpp"
+#include "core/detection/model_views.hpp"
+#include "core/detection/report.hpp"
+#include "core/features/scan_features.hpp"
+#include "core/model/model_builder.hpp"
+#include "core/scan/colourise.hpp"
+#include "core/scan/scan_serialisation.hpp"
+#include "storage/alarm_repository.hpp"
+#include "storage/audit_log.hpp"
+#include "storage/detection_repository.hpp"
+#include "storage/event_log.hpp"
+#include "storage/model_repository.hpp"
+#include "storage/scan_repository.hpp"
+#include "storage/storage_error.hpp"
+
+namespace patrol::daemon {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using storage::ModelStatus;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+std::shared_ptr<spdlog::logger> log() { return api::component_logger("pipeline"); }
+
+nlohmann::json pose_json(const Transform& T) {
+  const Eigen::Quaterniond q(T.linear());
+  nlohmann::json m = nlohmann::json::array();
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) m.push_back(T.matrix()(r, c));
+  }
+  return {{"translation_m", {T.translation().x(), T.translation().y(), T.translation().z()}},
+          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
+          {"matrix_row_major", m}};
+}
+
+std::optional<Transform> pose_from_json(const nlohmann::json& j) {
+  if (!j.is_object() || !j.contains("matrix_row_major")) return std::nullopt;
+  const auto& m = j["matrix_row_major"];
+  if (!m.is_array() || m.size() != 16) return std::nullopt;
+  Transform T = Transform::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 4; ++c)
+      T.matrix()(r, c) = m[static_cast<std::size_t>(r * 4 + c)].get<double>();
+  }
+  return T;
+}
+
+std::vector<std::uint8_t> png(const cv::Mat& bgr) {
+  std::vector<std::uint8_t> out;
+  if (bgr.empty()) return out;
+  if (!cv::imencode(".png", bgr, out)) throw std::runtime_error("cannot encode a PNG crop");
+  return out;
+}
+
+std::string ply_bytes(const PointCloud& cloud) {
+  std::ostringstream out(std::ios::binary);
+  write_ply(out, cloud);
+  return std::move(out).str();
+}
+
+/// Fusion needs the regions, the ray ends and the origin only.
+void strip_for_fusion(ScanDetection& d) {
+  d.cloud = PointCloud();
+  d.labels = {};
+  d.scores = NdtScores();
+  d.disappeared_points = PointCloud();
+}
+
+nlohmann::json registration_json(const ModelRegistration& r) {
+  const RegistrationResult& g = r.registration;
+  const RegistrationEvidence& e = g.evidence;
+  return {
+      {"reference_scan", g.reference ? nlohmann::json(g.reference_id) : nlohmann::json(nullptr)},
+      {"trusted", g.trusted},
+      {"reason", to_string(g.reason)},
+      {"explanation", g.explanation},
+      {"similarity", e.similarity},
+      {"matches", e.matches},
+      {"correspondences", e.correspondences},
+      {"inliers", e.inliers},
+      {"rmse_m", e.inlier_rmse_m},
+      {"overlap", e.overlap},
+      {"translation_std_m", e.translation_std_m},
+      {"rotation_std_deg", e.rotation_std_deg},
+      {"T_model_robot", pose_json(r.T_model_robot)}};
+}
+
+std::string scan_label(std::int64_t scan_id) { return "scan-" + std::to_string(scan_id); }
+
+/// A stored scan as the method takes it; a stored scan that does not decode is a
+/// StorageError naming it (it was written by this daemon, so it is damage).
+Scan load_scan(storage::Database& db, std::int64_t scan_id) {
+  const auto rec = storage::ScanRepository(db).find(scan_id);
+  if (!rec) {
+    throw storage::StorageError(storage::StorageErrorKind::kNotFound,
+                                "scan " + std::to_string(scan_id) + " is not stored");
+  }
+  try {
+    Scan scan = deserialise_scan(rec->raw);
+    scan.id = scan_label(scan_id);
+    return scan;
+  } catch (const ScanFormatError& e) {
+    throw storage::StorageError(storage::StorageErrorKind::kCorrupt,
+                                "scan " + std::to_string(scan_id) + ": " + e.what());
+  }
+}
+
+api::ApiError model_not_found(std::int64_t id) {
+  return api::not_found("model " + std::to_string(id));
+}
+api::ApiError patrol_not_found(std::int64_t id) {
+  return api::not_found("patrol " + std::to_string(id));
+}
+
+}  // namespace
+
+Pipeline::Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware,
+                   PipelineParams params, std::function<double()> now,
+                   std::function<void()> events_committed, api::Metrics& metrics)
+    : db_(db),
+      jobs_(jobs),
+      hardware_(hardware),
+      params_(std::move(params)),
+      now_(std::move(now)),
+      events_committed_(std::move(events_committed)),
+      metrics_(metrics) {
+  using T = api::Metrics::Type;
+  metrics_.describe("patrol_stop_seconds", T::kHistogram,
+                    "Wall time of one patrol stop's stages (acquire, colourise, features, "
+                    "register, detect, store)",
+                    {0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 25, 60});
+  metrics_.describe("patrol_alarms_raised_total", T::kCounter, "Alarms raised by patrols");
+  metrics_.describe("patrol_localisation_failed_total", T::kCounter,
+                    "Patrol scans whose registration was not trusted (no change alarms)");
+  metrics_.describe("patrol_hardware_faults_total", T::kCounter,
+                    "Acquisitions that failed because a device failed, by device");
+  // A build the previous process did not finish will never finish: say so.
+  storage::ModelRepository models(db_);
+  std::optional<std::int64_t> cursor;
+  do {
+    const auto page = models.list(500, cursor);
+    for (const auto& m : page.items) {
+      if (m.status != ModelStatus::kBuilding) continue;
+      models.set_status(m.id, ModelStatus::kFailed,
+                        std::string("interrupted: the daemon stopped during the build; build again"),
+                        now_());
+      log()->warn("model {} was being built when the daemon stopped: marked failed", m.id);
+    }
+    cursor = page.next_cursor;
+  } while (cursor);
+}
+
+Pipeline::~Pipeline() = default;
+
+SimHardware& Pipeline::hardware() {
+  if (hardware_ == nullptr) {
+    throw api::service_unavailable(
+        "no acquisition hardware: hardware.mode 'devices' is not integrated with the "
+        "pipeline yet; run with hardware.mode: sim",
+        60);
+  }
+  return *hardware_;
+}
+
+void Pipeline::announce(const std::string& type, const nlohmann::json& payload) {
+  storage::EventLog(db_).append(type, payload, now_());
+  events_committed_();
+}
+
+// ---------------------------------------------------------------- models
+
+nlohmann::json Pipeline::create_model(const std::string& name, const nlohmann::json& params,
+                                      const api::Principal& by) {
+  storage::ModelRepository models(db_);
+  if (models.find_by_name(name)) {
+    throw std::move(
+        api::conflict("a model named '" + name + "' already exists").with("field", "name"));
+  }
+  const storage::ModelRecord m = models.create(name, params.dump(), now_());
+  storage::AuditLog(db_).append(
+      {0, now_(), by.name, "model.created", "model/" + std::to_string(m.id), {{"name", name}}});
+  nlohmann::json j = storage::to_json(m);
+  j["scans_recorded"] = 0;
+  return j;
+}
+
+storage::Page<nlohmann::json> Pipeline::list_models(int limit, std::optional<std::int64_t> cursor) {
+  const auto page = storage::ModelRepository(db_).list(limit, cursor);
+  storage::Page<nlohmann::json> out;
+  out.next_cursor = page.next_cursor;
+  for (const auto& m : page.items) out.items.push_back(storage::to_json(m));
+  return out;
+}
+
+std::optional<nlohmann::json> Pipeline::find_model(std::int64_t id) {
+  storage::ModelRepository models(db_);
+  const auto m = models.find(id);
+  if (!m) return std::nullopt;
+  nlohmann::json j = storage::to_json(*m);
+  j["scans_recorded"] = recorded_scans(id).size();
+  j["reference_scans"] = models.reference_scans(id).size();
+  return j;
+}
+
+bool Pipeline::delete_model(std::int64_t id, const api::Principal& by) {
+  storage::ModelRepository models(db_);
+  const auto m = models.find(id);
+  if (!m) return false;
+  {
+    std::lock_guard lock(mutex_);
+    if (current_patrol_) {
+      const auto p = storage::DetectionRepository(db_).find_patrol(*current_patrol_);
+      if (p && p->model_id == id && p->state == storage::PatrolState::kRunning) {
+        throw api::conflict("model " + std::to_string(id) + " is in use by running patrol " +
+                            std::to_string(p->id));
+      }
+    }
+    runtimes_.erase(id);
+  }
+  models.remove(id);
+  storage::AuditLog(db_).append(
+      {0, now_(), by.name, "model.deleted", "model/" + std::to_string(id), {{"name", m->name}}});
+  return true;
+}
+
+std::vector<std::optional<std::int64_t>> Pipeline::recorded_scans(std::int64_t model_id) {
+  // The scans recorded for a model before its build are the results of its succeeded
+  // acquisition jobs, in the order they ran: durable without a table of their own.
+  return db_.read([&](SQLite::Database& c) {
+    SQLite::Statement q(c,
+                        "SELECT result_json FROM jobs WHERE kind = 'model.scan' "
+                        "AND state = 'succeeded' AND json_extract(params_json, '$.model_id') = ? "
+                        "ORDER BY id");
+    q.bind(1, model_id);
+    std::vector<std::optional<std::int64_t>> ids;
+    while (q.executeStep()) {
+      const auto r = nlohmann::json::parse(q.getColumn(0).getString(), nullptr, false);
+      if (!r.is_object() || !r.contains("scan_ids")) continue;
+      for (const auto& s : r["scan_ids"]) ids.emplace_back(s.get<std::int64_t>());
+    }
+    return ids;
+  });
+}
+
+Acquired Pipeline::acquire(const std::optional<RobotPose>& pose, JobContext& ctx, double from,
+                           double to, nlohmann::json context) {
+  SimHardware& hw = hardware();
+  try {
+    Acquired a = hw.acquire(pose, [&](std::string_view what, int done, int total) {
+      ctx.checkpoint();  // a cancelled or shut-down job stops between sweeps and images
+      ctx.progress(from + (to - from) * done / std::max(1, total), "acquiring: " + std::string(what));
+    });
+    std::vector<std::string> recovered;
+    {
+      std::lock_guard lock(mutex_);
+      for (auto it = unavailable_.begin(); it != unavailable_.end();) {
+        recovered.push_back(it->first);
+        it = unavailable_.erase(it);
+      }
+    }
+    for (const auto& device : recovered) {
+      log()->info("{} works again", device);
+      announce("hardware.recovered", {{"device", device}, {"job_id", ctx.id()}});
+    }
+    return a;
+  } catch (const DeviceError& e) {
+    // The device is unavailable until an acquisition succeeds again.
+    metrics_.increment("patrol_hardware_faults_total", {{"device", e.device()}});
+    bool first = false;
+    {
+      std::lock_guard lock(mutex_);
+      first = unavailable_.emplace(e.device(), e.what()).second;
+    }
+    log()->error("acquisition failed: {}", e.what());
+    context["device"] = e.device();
+    context["kind"] = std::string(to_string(e.kind()));
+    context["message"] = e.what();
+    context["job_id"] = ctx.id();
+    context["first"] = first;
+    announce("hardware.fault", context);
+    throw;
+  }
+}
+
+std::int64_t Pipeline::record_reference(std::int64_t model_id, const std::optional<RobotPose>& pose,
+                                        JobContext& ctx, double from, double to) {
+  ctx.checkpoint();
+  const double span = to - from;
+  const Acquired a = acquire(pose, ctx, from, from + 0.8 * span, {{"model_id", model_id}});
+  ctx.progress(from + 0.85 * span, "colourising");
+  Scan scan = colourise(a.raw, hardware().calibration());
+  storage::ScanRecord rec;
+  rec.kind = storage::ScanKind::kLaser;
+  rec.created_at = now_();
+  rec.odometry_json = pose_json(scan.T_odom_robot).dump();
+  if (scan.T_world_robot_true) rec.true_pose_json = pose_json(*scan.T_world_robot_true).dump();
+  rec.raw = serialise_scan(scan);
+  const std::int64_t id = storage::ScanRepository(db_).insert(rec);
+  log()->info("model {}: reference scan {} acquired in {:.1f} s ({} points, {} images)", model_id,
+              id, a.wall_s, scan.points.size(), scan.images.size());
+  return id;
+}
+
+std::int64_t Pipeline::acquire_reference_scan(std::int64_t model_id,
+                                              std::optional<api::PoseInput> odometry,
+                                              const api::Principal& by) {
+  const auto m = storage::ModelRepository(db_).find(model_id);
+  if (!m) throw model_not_found(model_id);
+  if (m->status != ModelStatus::kRecording) {
+    throw api::conflict("model " + std::to_string(model_id) + " is " + to_string(m->status) +
+                        ": reference scans are recorded only before the build");
+  }
+  hardware();  // 503 now rather than a failed job
+  std::optional<RobotPose> pose;
+  if (odometry) pose = RobotPose{odometry->x_m, odometry->y_m, odometry->yaw_rad};
+  nlohmann::json params = {{"model_id", model_id}, {"requested_by", by.name}};
+  if (pose) params["pose"] = {{"x_m", pose->x_m}, {"y_m", pose->y_m}, {"yaw_rad", pose->yaw_rad}};
+  return jobs_.submit("model.scan", params, [this, model_id, pose](JobContext& ctx) {
+    const std::int64_t id = record_reference(model_id, pose, ctx, 0.0, 1.0);
+    return nlohmann::json{{"model_id", model_id}, {"scan_ids", {id}}};
+  });
+}
+
+nlohmann::json Pipeline::build(std::int64_t model_id, JobContext& ctx, double from, double to) {
+  storage::ModelRepository models(db_);
+  const auto scan_ids = recorded_scans(model_id);
+  if (scan_ids.empty()) {
+    throw std::runtime_error("model " + std::to_string(model_id) +
+                             " has no reference scans: record some first");
+  }
+  models.set_status(model_id, ModelStatus::kBuilding, std::nullopt, now_());
+  try {
+    const double span = to - from;
+    const auto t0 = Clock::now();
+    ReferenceModelBuilder builder;
+    std::size_t registered = 0;
+    double features_s = 0.0, register_s = 0.0;
+    for (std::size_t k = 0; k < scan_ids.size(); ++k) {
+      ctx.checkpoint();
+      ctx.progress(
+          from + 0.7 * span * static_cast<double>(k) / static_cast<double>(scan_ids.size()),
+          "placing reference scan " + std::to_string(k + 1) + " of " +
+              std::to_string(scan_ids.size()));
+      const Scan scan = load_scan(db_, *scan_ids[k]);
+      auto tf = Clock::now();
+      ScanFeatures features = extract_features(scan, ModelBuildParams{}.features);
+      features_s += seconds_since(tf);
+      tf = Clock::now();
+      const TourStep step = builder.add(scan, std::move(features));
+      register_s += seconds_since(tf);
+      registered += step.info.placement == TourPlacement::kRegistered ? 1U : 0U;
+    }
+    ctx.checkpoint();
+    ctx.progress(from + 0.75 * span, "building the Colour 3D-NDT");
+    NdtBuildStats ndt_stats;
+    auto t1 = Clock::now();
+    const ReferenceModel model = builder.finish(&ndt_stats);
+    const double ndt_s = seconds_since(t1);
+    ctx.progress(from + 0.85 * span, "building the visibility map");
+    t1 = Clock::now();
+    const VisibilityMap visibility = build_visibility(model, params_.visibility);
+    const double visibility_s = seconds_since(t1);
+    ctx.checkpoint();
+    ctx.progress(from + 0.9 * span, "storing");
+    t1 = Clock::now();
+    models.store_model(model_id, model, visibility, scan_ids, now_());
+    const double store_s = seconds_since(t1);
+    {
+      std::lock_guard lock(mutex_);
+      runtimes_.erase(model_id);  // a rebuilt model is loaded afresh
+    }
+    const TourDrift drift = tour_drift(model.info());
+    nlohmann::json result = {{"model_id", model_id},
+                             {"reference_scans", model.size()},
+                             {"registered_to_previous", registered},
+                             {"on_odometry", model.size() - registered - 1},
+                             {"gaussians", ndt_stats.gaussians},
+                             {"visibility_voxels", visibility.voxel_count()},
+                             {"seconds",
+                              {{"features", features_s},
+                               {"register", register_s},
+                               {"ndt", ndt_s},
+                               {"visibility", visibility_s},
+                               {"store", store_s},
+                               {"total", seconds_since(t0)}}}};
+    if (const auto& first = model.info(0); first.T_world_robot_true) {
+      // Simulation: where the model frame (the first scan's odometry) lies in the world,
+      // so that alarms can be compared with the scene's ground truth.
+      result["T_world_model"] =
+          pose_json(*first.T_world_robot_true * first.T_model_robot.inverse());
+    }
+    if (drift.first_to_last) {
+      result["drift_first_to_last_m"] = drift.first_to_last->translation_m;
+      result["drift_first_to_last_deg"] = drift.first_to_last->rotation_deg;
+    }
+    log()->info("model {} built: {} scans ({} registered), {} Gaussians in {:.1f} s", model_id,
+                model.size(), registered, ndt_stats.gaussians, seconds_since(t0));
+    announce("model.ready", result);
+    return result;
+  } catch (const JobCancelled&) {
+    models.set_status(model_id, ModelStatus::kRecording, std::nullopt, now_());
+    throw;
+  } catch (const std::exception& e) {
+    models.set_status(model_id, ModelStatus::kFailed, std::string(e.what()), now_());
+    announce("model.failed", {{"model_id", model_id}, {"error", e.what()}});
+    throw;
+  }
+}
+
+std::int64_t Pipeline::build_model(std::int64_t model_id, const api::Principal& by) {
+  const auto m = storage::ModelRepository(db_).find(model_id);
+  if (!m) throw model_not_found(model_id);
+  if (m->status == ModelStatus::kBuilding) {
+    throw api::conflict("model " + std::to_string(model_id) + " is being built already");
+  }
+  if (recorded_scans(model_id).empty()) {
+    throw api::conflict("model " + std::to_string(model_id) +
+                        " has no reference scans: POST /api/v1/models/" + std::to_string(model_id) +
+                        "/scans first");
+  }
+  return jobs_.submit("model.build", {{"model_id", model_id}, {"requested_by", by.name}},
+                      [this, model_id](JobContext& ctx) { return build(model_id, ctx, 0.0, 1.0); });
+}
+
+std::vector<RobotPose> Pipeline::resolve_route(const api::RouteInput& route) {
+  SimHardware& hw = hardware();
+  std::vector<RobotPose> poses;
+  if (route.name) {
+    try {
+      poses = hw.route(*route.name);
+    } catch (const SimRequestError& e) {
+      throw api::invalid_field("route", e.what());
+    }
+  }
+  for (const auto& p : route.poses) poses.push_back({p.x_m, p.y_m, p.yaw_rad});
+  if (poses.empty()) throw api::invalid_field("route", "a route needs at least one pose");
+  return poses;
+}
+
+std::int64_t Pipeline::teach_route(std::int64_t model_id, const api::RouteInput& route,
+                                   const api::Principal& by) {
+  const auto m = storage::ModelRepository(db_).find(model_id);
+  if (!m) throw model_not_found(model_id);
+  if (m->status != ModelStatus::kRecording) {
+    throw api::conflict("model " + std::to_string(model_id) + " is " + to_string(m->status) +
+                        ": a tour is taught only before the build");
+  }
+  const std::vector<RobotPose> poses = resolve_route(route);
+  nlohmann::json params = {
+      {"model_id", model_id}, {"stops", poses.size()}, {"requested_by", by.name}};
+  if (route.name) params["route"] = *route.name;
+  return jobs_.submit("model.teach", params, [this, model_id, poses](JobContext& ctx) {
+    // The scans are this job's result only once it succeeded; the build below reads
+    // them from here, so it is given them through the same query after an early commit.
+    std::vector<std::int64_t> ids;
+    const double n = static_cast<double>(poses.size());
+    for (std::size_t k = 0; k < poses.size(); ++k) {
+      ids.push_back(record_reference(model_id, poses[k], ctx, 0.6 * static_cast<double>(k) / n,
+                                     0.6 * static_cast<double>(k + 1) / n));
+    }
+    // Record the scans as a model.scan job's result, so build() (and a later rebuild)
+    // finds them whatever becomes of this job.
+    const std::int64_t holder =
+        storage::JobRepository(db_)
+            .create("model.scan", {{"model_id", model_id}, {"teach_job", ctx.id()}}, now_())
+            .id;
+    storage::JobRepository(db_).start(holder, now_());
+    storage::JobRepository(db_).finish(holder, storage::JobState::kSucceeded,
+                                       nlohmann::json{{"model_id", model_id}, {"scan_ids", ids}},
+                                       std::nullopt, now_());
+    nlohmann::json result = build(model_id, ctx, 0.6, 1.0);
+    result["scans_recorded"] = ids.size();
+    result["recorded_by_job"] = holder;
+    return result;
+  });
+}
+
+std::optional<std::string> Pipeline::model_cloud_ply(std::int64_t model_id,
+                                                     std::optional<double> voxel_m) {
+  const auto m = storage::ModelRepository(db_).find(model_id);
+  if (!m) return std::nullopt;
+  if (m->status != ModelStatus::kReady) {
+    throw api::conflict("model " + std::to_string(model_id) + " is " + to_string(m->status) +
+                        ": it has a cloud once it is built");
+  }
+  const auto rt = runtime(model_id);
+  PointCloud all;
+  for (std::size_t k = 0; k < rt->model->size(); ++k) {
+    PointCloud part = transformed(rt->model->scans()[k].points, rt->model->info(k).T_model_robot);
+    all.append(part);
+  }
+  if (voxel_m) all = voxel_downsample(all, *voxel_m);
+  return ply_bytes(all);
+}
+
+std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
+  std::lock_guard lock(mutex_);
+  if (const auto it = runtimes_.find(model_id); it != runtimes_.end()) return it->second;
+  storage::ModelRepository models(db_);
+  auto rt = std::make_shared<Runtime>();
+  const auto t0 = Clock::now();
+  rt->model = std::make_shared<const ReferenceModel>(models.load_model(model_id));
+  if (const auto bytes = models.load_visibility(model_id)) {
+    rt->visibility = std::make_unique<VisibilityMap>(VisibilityMap::deserialise(*bytes));
+  }
+  // The reference images for evidence crops come from the stored raw scans.
+  std::vector<ReferenceView> views;
+  const auto refs = models.reference_scans(model_id);
+  for (std::size_t k = 0; k < refs.size() && k < rt->model->size(); ++k) {
+    if (!refs[k].scan_id) continue;
+    const Scan scan = load_scan(db_, *refs[k].scan_id);
+    for (ReferenceView& v : reference_views(rt->model->info(k), scan.images)) {
+      views.push_back(std::move(v));
+    }
+  }
+  DetectionParams dp = params_.detection;
+  dp.use_visibility = dp.use_visibility && rt->visibility != nullptr;
+  rt->detector = std::make_unique<ChangeDetector>(rt->model->ndt(), rt->visibility.get(),
+                                                  std::move(views), dp);
+  log()->info("model {} loaded for detection in {:.1f} s ({} reference scans)", model_id,
+              seconds_since(t0), rt->model->size());
+  runtimes_[model_id] = rt;
+  return rt;
+}
+
+// ---------------------------------------------------------------- patrols
+
+nlohmann::json Pipeline::start_patrol(std::int64_t model_id, const api::Principal& by) {
+  const auto m = storage::ModelRepository(db_).find(model_id);
+  if (!m) throw std::move(api::invalid_field("model_id", "no model " + std::to_string(model_id)));
+  if (m->status != ModelStatus::kReady) {
+    throw api::conflict("model " + std::to_string(model_id) + " is " + to_string(m->status) +
+                        ": a patrol needs a ready model");
+  }
+  const storage::PatrolRecord p = storage::DetectionRepository(db_).start_patrol(model_id, now_());
+  events_committed_();
+  storage::AuditLog(db_).append({0,
+                                 now_(),
+                                 by.name,
+                                 "patrol.started",
+                                 "patrol/" + std::to_string(p.id),
+                                 {{"model_id", model_id}}});
+  {
+    std::lock_guard lock(mutex_);
+    patrols_[p.id];
+    current_patrol_ = p.id;
+  }
+  return *find_patrol(p.id);
+}
+
+std::optional<nlohmann::json> Pipeline::find_patrol(std::int64_t id) {
+  storage::DetectionRepository repo(db_);
+  const auto p = repo.find_patrol(id);
+  if (!p) return std::nullopt;
+  nlohmann::json detections = nlohmann::json::array();
+  std::size_t localised = 0;
+  for (const auto& d : repo.of_patrol(id)) {
+    if (!d.scan_id) continue;  // the patrol's fused regions, below
+    localised += d.outcome == storage::DetectionOutcome::kDetected ? 1U : 0U;
+    detections.push_back(
+        {{"id", d.id}, {"scan_id", *d.scan_id}, {"outcome", to_string(d.outcome)}});
+  }
+  return nlohmann::json{
+      {"id", p->id},
+      {"model_id", p->model_id},
+      {"state", to_string(p->state)},
+      {"created_at", p->created_at},
+      {"finished_at", p->finished_at ? nlohmann::json(*p->finished_at) : nlohmann::json(nullptr)},
+      {"stops", detections.size()},
+      {"localised", localised},
+      {"detections", detections}};
+}
+
+nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_id,
+                                     const std::optional<RobotPose>& pose, JobContext& ctx,
+                                     double from, double to) {
+  const double span = to - from;
+  ctx.checkpoint();
+  ctx.progress(from, "loading the model");
+  const auto rt = runtime(model_id);
+  nlohmann::json timings;
+  const Acquired a = acquire(pose, ctx, from, from + 0.6 * span, {{"patrol_id", patrol_id}});
+  timings["acquire_s"] = a.wall_s;
+  timings["hardware_wait_s"] = a.queued_s;
+  timings["simulated_s"] = a.simulated_s;
+  ctx.checkpoint();
+  ctx.progress(from + 0.65 * span, "colourising");
+  auto t0 = Clock::now();
+  Scan scan = colourise(a.raw, hardware().calibration());
+  timings["colourise_s"] = seconds_since(t0);
+
+  t0 = Clock::now();
+  storage::ScanRecord rec;
+  rec.kind = storage::ScanKind::kLaser;
+  rec.created_at = now_();
+  rec.odometry_json = pose_json(scan.T_odom_robot).dump();
+  if (scan.T_world_robot_true) rec.true_pose_json = pose_json(*scan.T_world_robot_true).dump();
+  rec.raw = serialise_scan(scan);
+  const std::int64_t scan_id = storage::ScanRepository(db_).insert(rec);
+  scan.id = scan_label(scan_id);
+  double store_s = seconds_since(t0);
+
+  ctx.checkpoint();
+  ctx.progress(from + 0.7 * span, "registering without a pose estimate");
+  t0 = Clock::now();
+  const ScanFeatures features = extract_features(scan, rt->model->settings().features);
+  timings["features_s"] = seconds_since(t0);
+  t0 = Clock::now();
+  const ModelRegistration reg =
+      register_to_model(features, scan.points, *rt->model, params_.registration);
+  timings["register_s"] = seconds_since(t0);
+
+  storage::DetectionRecord det;
+  det.scan_id = scan_id;
+  det.model_id = model_id;
+  det.patrol_id = patrol_id;
+  det.created_at = now_();
+  nlohmann::json reg_json = registration_json(reg);
+  if (scan.T_world_robot_true) {
+    // Simulation: how far the registration is from the truth, with the model frame tied
+    // to the world by the first reference scan.
+    if (const auto e = registration_errors(*rt->model, reg, scan.T_world_robot_true)) {
+      reg_json["error_vs_truth"] = {{"translation_m", e->relative.translation_m},
+                                    {"rotation_deg", e->relative.rotation_deg}};
+    }
+  }
+  det.registration_json = reg_json.dump();
+  std::vector<storage::RegionRecord> regions;
+  std::optional<ScanDetection> detection;
+  if (!reg.registration.trusted) {
+    // Localisation failed: never change alarms from an untrusted pose.
+    det.outcome = storage::DetectionOutcome::kLocalisationFailed;
+    metrics_.increment("patrol_localisation_failed_total", {});
+    log()->warn("patrol {}: scan {} not localised: {}", patrol_id, scan_id,
+                reg.registration.explanation);
+  } else {
+    ctx.checkpoint();
+    ctx.progress(from + 0.85 * span, "detecting changes");
+    t0 = Clock::now();
+    detection = rt->detector->detect(scan, reg.T_model_robot);
+    timings["detect_s"] = seconds_since(t0);
+    t0 = Clock::now();
+    det.outcome = storage::DetectionOutcome::kDetected;
+    const std::string cloud = ply_bytes(difference_cloud(*detection));
+    det.cloud.assign(cloud.begin(), cloud.end());
+    for (const ChangeRegion& r : detection->regions) {
+      regions.push_back({0, std::string(to_string(r.kind)), to_json(r).dump(),
+                         png(r.current_crop.bgr), png(r.reference_crop.bgr)});
+    }
+    store_s += seconds_since(t0);
+  }
+  t0 = Clock::now();
+  const nlohmann::json stats = detection ? to_json(*detection)["stats"] : nlohmann::json(nullptr);
+  timings["store_s"] = store_s + seconds_since(t0);
+  det.timings_json = timings.dump();
+  det = storage::DetectionRepository(db_).insert(det, regions);
+  events_committed_();
+  for (const char* stage :
+       {"acquire_s", "colourise_s", "features_s", "register_s", "detect_s", "store_s"}) {
+    if (timings.contains(stage)) {
+      metrics_.observe("patrol_stop_seconds",
+                       {{"stage", std::string(stage).substr(0, std::string(stage).size() - 2)}},
+                       timings[stage].get<double>());
+    }
+  }
+  if (detection) {
+    strip_for_fusion(*detection);
+    std::lock_guard lock(mutex_);
+    patrols_[patrol_id].kept.emplace(det.id, std::move(*detection));
+  }
+  log()->info(
+      "patrol {}: stop {} -> detection {} ({}, {} regions; acquire {:.1f} s, register "
+      "{:.1f} s, detect {:.2f} s)",
+      patrol_id, scan_id, det.id, to_string(det.outcome), regions.size(), a.wall_s,
+      timings.value("features_s", 0.0) + timings.value("register_s", 0.0),
+      timings.value("detect_s", 0.0));
+  return {
+      {"detection_id", det.id},    {"scan_id", scan_id},       {"outcome", to_string(det.outcome)},
+      {"regions", regions.size()}, {"registration", reg_json}, {"stats", stats},
+      {"timings", timings}};
+}
+
+std::int64_t Pipeline::patrol_scan(std::int64_t patrol_id, std::optional<api::PoseInput> odometry,
+                                   const api::Principal& by) {
+  const auto p = storage::DetectionRepository(db_).find_patrol(patrol_id);
+  if (!p) throw patrol_not_found(patrol_id);
+  if (p->state != storage::PatrolState::kRunning) {
+    throw api::conflict("patrol " + std::to_string(patrol_id) + " is " + to_string(p->state));
+  }
+  hardware();
+  std::optional<RobotPose> pose;
+  if (odometry) pose = RobotPose{odometry->x_m, odometry->y_m, odometry->yaw_rad};
+  const std::int64_t model_id = p->model_id;
+  return jobs_.submit("patrol.scan",
+                      {{"patrol_id", patrol_id}, {"model_id", model_id}, {"requested_by", by.name}},
+                      [this, patrol_id, model_id, pose](JobContext& ctx) {
+                        return detect_stop(patrol_id, model_id, pose, ctx, 0.0, 1.0);
+                      });
+}
+
+nlohmann::json Pipeline::finish(std::int64_t patrol_id, const api::Principal& by, JobContext& ctx) {
+  storage::DetectionRepository repo(db_);
+  const auto p = repo.find_patrol(patrol_id);
+  if (!p) throw std::runtime_error("patrol " + std::to_string(patrol_id) + " is gone");
+  ctx.progress(0.0, "collecting the patrol's detections");
+  std::vector<ScanDetection> scans;
+  std::size_t redetected = 0;
+  {
+    std::map<std::int64_t, ScanDetection> kept;
+    {
+      std::lock_guard lock(mutex_);
+      kept = patrols_[patrol_id].kept;
+    }
+    // Detections this process did not make (it was restarted during the patrol) are
+    // detected again from their stored scans at their stored poses.
+    for (const auto& d : repo.of_patrol(patrol_id)) {
+      if (d.outcome != storage::DetectionOutcome::kDetected || !d.scan_id) continue;
+      if (const auto it = kept.find(d.id); it != kept.end()) {
+        scans.push_back(it->second);
+        continue;
+      }
+      const auto reg = nlohmann::json::parse(d.registration_json, nullptr, false);
+      const auto T = pose_from_json(reg.is_object() ? reg.value("T_model_robot", nlohmann::json())
+                                                    : nlohmann::json());
+      if (!T) continue;
+      ctx.checkpoint();
+      ScanDetection again = runtime(p->model_id)->detector->detect(load_scan(db_, *d.scan_id), *T);
+      strip_for_fusion(again);
+      scans.push_back(std::move(again));
+      ++redetected;
+    }
+  }
+  ctx.checkpoint();
+  ctx.progress(0.5, "fusing " + std::to_string(scans.size()) + " detections");
+  const auto t0 = Clock::now();
+  const FusionResult fused = fuse_detections(scans, params_.fusion);
+  const double fusion_s = seconds_since(t0);
+
+  // The fused regions are stored as the patrol's own detection (no scan), so an alarm
+  // points at its region and its evidence crops.
+  storage::DetectionRecord det;
+  det.model_id = p->model_id;
+  det.patrol_id = patrol_id;
+  det.created_at = now_();
+  det.registration_json = nlohmann::json{{"fusion", true}, {"scans", scans.size()}}.dump();
+  det.timings_json = nlohmann::json{{"fusion_s", fusion_s}, {"redetected", redetected}}.dump();
+  det.outcome = storage::DetectionOutcome::kDetected;
+  std::vector<storage::RegionRecord> regions;
+  for (const ChangeRegion& r : fused.regions) {
+    regions.push_back({0, std::string(to_string(r.kind)), to_json(r).dump(),
+                       png(r.current_crop.bgr), png(r.reference_crop.bgr)});
+  }
+  det = repo.insert(det, regions);
+
+  ctx.progress(0.8, "raising alarms");
+  storage::AlarmRepository alarms(db_);
+  nlohmann::json raised = nlohmann::json::array();
+  std::size_t duplicates = 0, transient = 0;
+  for (std::size_t i = 0; i < fused.regions.size(); ++i) {
+    const ChangeRegion& r = fused.regions[i];
+    if (r.transient) {
+      ++transient;
+      continue;
+    }
+    storage::Alarm a;
+    a.model_id = p->model_id;
+    a.patrol_id = patrol_id;
+    a.region_id = regions[i].id;
+    a.kind = std::string(to_string(r.kind));
+    a.centroid = r.centroid.cast<double>();
+    a.size_m = static_cast<double>(r.box.size().maxCoeff());
+    a.score = static_cast<double>(r.mean_score);
+    const storage::RaiseResult rr = alarms.raise(a, params_.same_place_m, now_());
+    if (rr.raised) {
+      raised.push_back(rr.alarm.id);
+      metrics_.increment("patrol_alarms_raised_total", {{"kind", a.kind}});
+    } else {
+      ++duplicates;
+    }
+  }
+  repo.end_patrol(patrol_id, storage::PatrolState::kFinished, now_());
+  events_committed_();
+  {
+    std::lock_guard lock(mutex_);
+    patrols_.erase(patrol_id);
+    if (current_patrol_ == patrol_id) current_patrol_.reset();
+  }
+  storage::AuditLog(db_).append({0,
+                                 now_(),
+                                 by.name,
+                                 "patrol.finished",
+                                 "patrol/" + std::to_string(patrol_id),
+                                 {{"alarms_raised", raised.size()}}});
+  log()->info(
+      "patrol {} finished: {} detections fused into {} regions ({} transient), {} "
+      "alarm(s) raised, {} already open",
+      patrol_id, scans.size(), fused.regions.size(), transient, raised.size(), duplicates);
+  return {
+      {"patrol_id", patrol_id},   {"fused_detection_id", det.id},    {"detections", scans.size()},
+      {"redetected", redetected}, {"regions", fused.regions.size()}, {"transient", transient},
+      {"alarms_raised", raised},  {"already_open", duplicates},      {"fusion_s", fusion_s}};
+}
+
+std::int64_t Pipeline::finish_patrol(std::int64_t patrol_id, const api::Principal& by) {
+  const auto p = storage::DetectionRepository(db_).find_patrol(patrol_id);
+  if (!p) throw patrol_not_found(patrol_id);
+  if (p->state != storage::PatrolState::kRunning) {
+    throw api::conflict("patrol " + std::to_string(patrol_id) + " is " + to_string(p->state));
+  }
+  return jobs_.submit(
+      "patrol.finish", {{"patrol_id", patrol_id}, {"requested_by", by.name}},
+      [this, patrol_id, by](JobContext& ctx) { return finish(patrol_id, by, ctx); });
+}
+
+std::int64_t Pipeline::run_patrol(std::int64_t patrol_id, const api::RouteInput& route,
+                                  bool finish_it, const api::Principal& by) {
+  const auto p = storage::DetectionRepository(db_).find_patrol(patrol_id);
+  if (!p) throw patrol_not_found(patrol_id);
+  if (p->state != storage::PatrolState::kRunning) {
+    throw api::conflict("patrol " + std::to_string(patrol_id) + " is " + to_string(p->state));
+  }
+  const std::vector<RobotPose> poses = resolve_route(route);
+  nlohmann::json params = {{"patrol_id", patrol_id},
+                           {"model_id", p->model_id},
+                           {"stops", poses.size()},
+                           {"finish", finish_it},
+                           {"requested_by", by.name}};
+  if (route.name) params["route"] = *route.name;
+  const std::int64_t model_id = p->model_id;
+  return jobs_.submit(
+      "patrol.run", params, [this, patrol_id, model_id, poses, finish_it, by](JobContext& ctx) {
+        nlohmann::json stops = nlohmann::json::array();
+        const double n = static_cast<double>(poses.size());
+        const double share = finish_it ? 0.95 : 1.0;
+        for (std::size_t k = 0; k < poses.size(); ++k) {
+          nlohmann::json s =
+              detect_stop(patrol_id, model_id, poses[k], ctx, share * static_cast<double>(k) / n,
+                          share * static_cast<double>(k + 1) / n);
+          announce("patrol.stop", {{"patrol_id", patrol_id},
+                                   {"stop", k},
+                                   {"of", poses.size()},
+                                   {"detection_id", s["detection_id"]},
+                                   {"outcome", s["outcome"]},
+                                   {"regions", s["regions"]}});
+          s.erase("stats");
+          s.erase("registration");
+          stops.push_back(std::move(s));
+        }
+        nlohmann::json result = {{"patrol_id", patrol_id}, {"stops", stops}};
+        if (finish_it) result["finish"] = finish(patrol_id, by, ctx);
+        return result;
+      });
+}
+
+// ---------------------------------------------------------------- detections, evidence
+
+std::optional<nlohmann::json> Pipeline::find_detection(std::int64_t id) {
+  storage::DetectionRepository repo(db_);
+  const auto d = repo.find(id);
+  if (!d) return std::nullopt;
+  nlohmann::json j = storage::to_json(*d);
+  j["regions"] = repo.regions(id).size();
+  j["cloud"] = "/api/v1/detections/" + std::to_string(id) + "/cloud";
+  return j;
+}
+
+std::optional<std::string> Pipeline::detection_cloud_ply(std::int64_t id) {
+  const auto bytes = storage::DetectionRepository(db_).cloud(id);
+  if (!bytes) return std::nullopt;
+  return std::string(bytes->begin(), bytes->end());
+}
+
+std::optional<nlohmann::json> Pipeline::detection_regions(std::int64_t id) {
+  storage::DetectionRepository repo(db_);
+  if (!repo.find(id)) return std::nullopt;
+  nlohmann::json items = nlohmann::json::array();
+  for (const auto& r : repo.regions(id)) {
+    nlohmann::json j = nlohmann::json::parse(r.region_json, nullptr, false);
+    if (!j.is_object()) j = nlohmann::json::object();
+    j["id"] = r.id;
+    j["kind"] = r.kind;
+    items.push_back(std::move(j));
+  }
+  return nlohmann::json{{"items", items}, {"next_cursor", nullptr}};
+}
+
+std::optional<std::string> Pipeline::alarm_evidence_png(std::int64_t alarm_id, bool reference) {
+  const auto alarm = storage::AlarmRepository(db_).find(alarm_id);
+  if (!alarm || !alarm->region_id) return std::nullopt;
+  const auto region = storage::DetectionRepository(db_).region(*alarm->region_id);
+  if (!region) return std::nullopt;
+  const auto& bytes = reference ? region->reference_crop : region->current_crop;
+  if (bytes.empty()) return std::nullopt;
+  return std::string(bytes.begin(), bytes.end());
+}
+
+// ---------------------------------------------------------------- simulation, status
+
+std::optional<nlohmann::json> Pipeline::sim_world() {
+  if (hardware_ == nullptr) return std::nullopt;
+  return hardware_->describe();
+}
+
+nlohmann::json Pipeline::set_sim_variant(const std::string& variant, const api::Principal& by) {
+  SimHardware& hw = hardware();
+  const std::string before = hw.variant();
+  try {
+    hw.set_variant(variant);
+  } catch (const SimRequestError& e) {
+    throw api::invalid_field("variant", e.what());
+  }
+  storage::AuditLog(db_).append(
+      {0, now_(), by.name, "sim.variant", "sim/world", {{"from", before}, {"to", variant}}});
+  announce("sim.world", {{"variant", variant}, {"previous", before}});
+  log()->info("simulated world switched from '{}' to '{}' by {}", before, variant, by.name);
+  return hw.describe();
+}
+
+nlohmann::json Pipeline::set_sim_fault(const std::string& device,
+                                       const std::optional<std::string>& kind,
+                                       const api::Principal& by) {
+  SimHardware& hw = hardware();
+  std::optional<DeviceErrorKind> k;
+  if (kind) {
+    for (const auto candidate : {DeviceErrorKind::kTimeout, DeviceErrorKind::kDisconnected,
+                                 DeviceErrorKind::kProtocol, DeviceErrorKind::kFault}) {
+      if (*kind == to_string(candidate)) k = candidate;
+    }
+    if (!k) {
+      throw api::invalid_field("kind", "'" + *kind +
+                                           "' is not a device failure (timeout, disconnected, "
+                                           "protocol, fault)");
+    }
+  }
+  try {
+    hw.set_fault(device, k);
+  } catch (const SimRequestError& e) {
+    throw api::invalid_field("device", e.what());
+  }
+  storage::AuditLog(db_).append(
+      {0,
+       now_(),
+       by.name,
+       "sim.fault",
+       "sim/" + device,
+       {{"kind", kind ? nlohmann::json(*kind) : nlohmann::json(nullptr)}}});
+  return hw.describe();
+}
+
+nlohmann::json Pipeline::status() {
+  nlohmann::json j;
+  std::optional<std::int64_t> current;
+  {
+    std::lock_guard lock(mutex_);
+    current = current_patrol_;
+  }
+  j["patrol"] =
+      current ? find_patrol(*current).value_or(nlohmann::json(nullptr)) : nlohmann::json(nullptr);
+  if (hardware_ != nullptr) {
+    const nlohmann::json w = hardware_->describe();
+    std::map<std::string, std::string> down;
+    {
+      std::lock_guard lock(mutex_);
+      down = unavailable_;
+    }
+    nlohmann::json devices = nlohmann::json::array();
+    for (const char* d : {"sim laser", "sim pan-tilt", "sim camera", "sim odometry"}) {
+      const auto it = down.find(d);
+      devices.push_back({{"name", d},
+                         {"available", it == down.end()},
+                         {"error", it == down.end() ? nlohmann::json(nullptr) : nlohmann::json(it->second)}});
+    }
+    j["hardware"] = {{"acquisition", "simulated"}, {"devices", devices}, {"world", w}};
+  } else {
+    j["hardware"] = {{"acquisition", "not integrated"}, {"devices", nlohmann::json::array()}};
+  }
+  return j;
+}
+
+}  // namespace patrol::daemon

@@ -1,0 +1,347 @@
+// The whole teach + patrol pipeline on the real patrold: a model taught along the
+// simulated lab's reference route, the world switched to the variant with the paper's
+// changes, a patrol run, and the alarms compared with the scene's ground truth; the
+// websocket must carry them in order and a webhook receiver must get each one signed.
+//
+// The full tour (22 + 24 stops) takes longer than the suite allows on 2 cores (see the
+// report in docs/daemon.md); by default this test teaches and patrols a contiguous part
+// of both routes, and expects the changes that part of the patrol looks at. With
+// PATROL_FULL_TOUR=1 it runs both routes whole and expects every change of the scene:
+//   PATROL_FULL_TOUR=1 build/tests/integration/test_pipeline_integration
+#include <gtest/gtest.h>
+
+#include <boost/beast/websocket.hpp>
+#include <cstdlib>
+#include <mutex>
+#include <numbers>
+#include <set>
+
+#include "../support/webhook_receiver.hpp"
+#include "daemon/webhooks/signature.hpp"
+#include "daemon_process.hpp"
+#include "hardware/sim/ground_truth.hpp"
+#include "hardware/sim/scene.hpp"
+
+namespace patrol::testing {
+namespace {
+
+namespace websocket = boost::beast::websocket;
+using http::verb;
+using Clock = std::chrono::steady_clock;
+
+const std::string kScene = std::string(PATROL_SOURCE_DIR) + "/hardware/sim/scenes/paper_lab.json";
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+bool full_tour() {
+  const char* v = std::getenv("PATROL_FULL_TOUR");
+  return v != nullptr && std::string(v) == "1";
+}
+
+/// The stops of `route` from `first`, `count` of them (all when count is 0), as the API
+/// takes poses.
+nlohmann::json poses_of(const std::vector<sim::RoutePose>& route, std::size_t first,
+                        std::size_t count) {
+  nlohmann::json poses = nlohmann::json::array();
+  const std::size_t end = count == 0 ? route.size() : std::min(route.size(), first + count);
+  for (std::size_t k = first; k < end; ++k) {
+    poses.push_back({{"x_m", route[k].x}, {"y_m", route[k].y}, {"yaw_rad", route[k].yaw}});
+  }
+  return poses;
+}
+
+Eigen::Isometry3d pose_of(const nlohmann::json& j) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  const auto& m = j.at("matrix_row_major");
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 4; ++c) T.matrix()(r, c) = m.at(static_cast<std::size_t>(r * 4 + c));
+  }
+  return T;
+}
+
+/// Reads every event of the websocket on a thread of its own.
+class EventReader {
+ public:
+  EventReader(unsigned short port, const std::string& ticket) : ws_(io_) {
+    ws_.next_layer().connect({boost::asio::ip::make_address("127.0.0.1"), port});
+    ws_.handshake("127.0.0.1", "/api/v1/events?since=0&ticket=" + ticket);
+    thread_ = std::thread([this] {
+      try {
+        for (;;) {
+          boost::beast::flat_buffer b;
+          ws_.read(b);
+          std::lock_guard lock(mutex_);
+          events_.push_back(nlohmann::json::parse(boost::beast::buffers_to_string(b.data())));
+        }
+      } catch (const std::exception&) {  // closed
+      }
+    });
+  }
+  ~EventReader() {
+    boost::system::error_code ec;
+    ws_.next_layer().shutdown(boost::asio::ip::tcp::socket::shutdown_both, ec);
+    ws_.next_layer().close(ec);
+    thread_.join();
+  }
+  std::vector<nlohmann::json> events() {
+    std::lock_guard lock(mutex_);
+    return events_;
+  }
+
+ private:
+  boost::asio::io_context io_;
+  websocket::stream<boost::asio::ip::tcp::socket> ws_;
+  std::mutex mutex_;
+  std::vector<nlohmann::json> events_;
+  std::thread thread_;
+};
+
+/// Polls a job until it ends (or `limit_s` passes); its last state.
+nlohmann::json wait_job(const DaemonProcess& d, std::int64_t id, double limit_s) {
+  const auto t0 = Clock::now();
+  nlohmann::json job;
+  while (seconds_since(t0) < limit_s) {
+    job = d.call(verb::get, "/api/v1/jobs/" + std::to_string(id)).json();
+    const std::string state = job.value("state", "");
+    if (state != "queued" && state != "running") return job;
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  }
+  return job;
+}
+
+TEST(PipelineIntegration, TeachAndPatrolRaiseAlarmsForTheScenesChanges) {
+  const sim::Scene scene = sim::load_scene(kScene);
+  const auto& teach_route = scene.route("reference");
+  const auto& patrol_route = scene.route("patrol");
+  const bool full = full_tour();
+  // The part run by default: the south side of the lab, the first five stops of both
+  // routes (they look at the desks, the chairs B and C and the paper stripe b).
+  const std::size_t teach_first = 0, teach_count = full ? 0 : 5;
+  const std::size_t patrol_first = 0, patrol_count = full ? 0 : 5;
+
+  TempDir state;
+  const std::string config = "hardware: {mode: sim, sim: {scene: " + kScene +
+                             ", variant: reference}}\n"
+                             "webhooks: {allow_loopback: true, poll_ms: 100, timeout_ms: 2000}\n"
+                             "jobs: {workers: 1, queue: 4, shutdown_grace_ms: 5000}\n";
+  DaemonProcess daemon(state, config);
+  daemon.start();
+  WebhookReceiver receiver;
+  const auto hook =
+      daemon.call(verb::post, "/api/v1/webhooks", "",
+                  R"({"url": ")" + receiver.url() + R"(", "event_types": "alarm.raised"})");
+  ASSERT_EQ(hook.status, 201) << hook.body;
+  const std::string secret = hook.json()["secret"];
+  const auto ticket = daemon.call(verb::post, "/api/v1/events/tickets").json()["ticket"];
+  EventReader reader(daemon.port(), ticket.get<std::string>());
+
+  // Teach.
+  auto t0 = Clock::now();
+  const auto model = daemon.call(verb::post, "/api/v1/models", "", R"({"name": "paper_lab"})");
+  ASSERT_EQ(model.status, 201) << model.body;
+  const auto model_id = model.json()["id"].get<std::int64_t>();
+  const nlohmann::json teach = {{"poses", poses_of(teach_route, teach_first, teach_count)}};
+  const auto teach_job = daemon.call(
+      verb::post, "/api/v1/models/" + std::to_string(model_id) + "/run", "", teach.dump());
+  ASSERT_EQ(teach_job.status, 202) << teach_job.body;
+  const auto taught = wait_job(daemon, teach_job.json()["job_id"], 3600);
+  ASSERT_EQ(taught["state"], "succeeded") << taught.dump(1) << daemon.log();
+  const double teach_s = seconds_since(t0);
+  EXPECT_EQ(daemon.call(verb::get, "/api/v1/models/" + std::to_string(model_id)).json()["status"],
+            "ready");
+  const Eigen::Isometry3d T_world_model = pose_of(taught["result"]["T_world_model"]);
+
+  // Switch the world and patrol.
+  const auto switched =
+      daemon.call(verb::put, "/api/v1/sim/world", "", R"({"variant": "changed"})");
+  ASSERT_EQ(switched.status, 200) << switched.body;
+  EXPECT_EQ(switched.json()["variant"], "changed");
+  t0 = Clock::now();
+  const auto patrol =
+      daemon.call(verb::post, "/api/v1/patrols", "", nlohmann::json{{"model_id", model_id}}.dump());
+  ASSERT_EQ(patrol.status, 201) << patrol.body;
+  const auto patrol_id = patrol.json()["id"].get<std::int64_t>();
+  const nlohmann::json run = {{"poses", poses_of(patrol_route, patrol_first, patrol_count)}};
+  const auto run_job = daemon.call(
+      verb::post, "/api/v1/patrols/" + std::to_string(patrol_id) + "/run", "", run.dump());
+  ASSERT_EQ(run_job.status, 202) << run_job.body;
+  const auto ran = wait_job(daemon, run_job.json()["job_id"], 3600);
+  ASSERT_EQ(ran["state"], "succeeded") << ran.dump(1) << daemon.log();
+  const double patrol_s = seconds_since(t0);
+
+  // What each stop cost, for the report.
+  double acquire = 0, reg = 0, detect = 0;
+  std::size_t localised = 0;
+  for (const auto& s : ran["result"]["stops"]) {
+    acquire += s["timings"].value("acquire_s", 0.0);
+    reg += s["timings"].value("features_s", 0.0) + s["timings"].value("register_s", 0.0);
+    detect += s["timings"].value("detect_s", 0.0);
+    localised += s["outcome"] == "detected" ? 1U : 0U;
+  }
+  const double n = static_cast<double>(ran["result"]["stops"].size());
+  std::printf(
+      "teach %.0f s (%zu stops + build), patrol %.0f s (%zu stops, %zu localised); per "
+      "patrol stop: acquire %.1f s, features+register %.1f s, detect %.2f s\n",
+      teach_s, teach["poses"].size(), patrol_s, static_cast<std::size_t>(n), localised, acquire / n,
+      reg / n, detect / std::max<double>(1.0, static_cast<double>(localised)));
+  EXPECT_EQ(localised, static_cast<std::size_t>(n)) << "every patrol stop should localise";
+
+  // The alarms against the ground truth (world frame): an alarm matches a change when it
+  // lies in one of the change's regions grown by the 0.1 m clustering cell plus 0.15 m of
+  // registration and model drift (the model's first-to-last drift is a few centimetres).
+  const double margin_m = 0.25;
+  const auto alarms = daemon.call(verb::get, "/api/v1/alarms?state=open&limit=500").json()["items"];
+  const auto changes = sim::ground_truth_changes(scene, "changed");
+  std::set<std::string> found;
+  std::vector<std::int64_t> unmatched;
+  for (const auto& a : alarms) {
+    const Eigen::Vector3d c_model(a["centroid"][0].get<double>(), a["centroid"][1].get<double>(),
+                                  a["centroid"][2].get<double>());
+    const Eigen::Vector3d c = T_world_model * c_model;
+    bool matched = false;
+    for (const auto& change : changes) {
+      for (const auto& r : change.regions) {
+        if (r.box.contains(c, margin_m)) {
+          found.insert(change.id);
+          matched = true;
+        }
+      }
+    }
+    if (!matched) unmatched.push_back(a["id"]);
+    std::printf("alarm %lld: %s at (%.2f, %.2f, %.2f) world, %s\n", a["id"].get<long long>(),
+                a["kind"].get<std::string>().c_str(), c.x(), c.y(), c.z(),
+                matched ? "matches a change" : "matches NO change");
+  }
+  std::string found_text;
+  for (const auto& id : found) found_text += id + " ";
+  std::printf("changes found: %s(%zu of %zu); alarms not at a change: %zu\n", found_text.c_str(),
+              found.size(), changes.size(), unmatched.size());
+  if (full) {
+    for (const auto& change : changes) {
+      EXPECT_TRUE(found.count(change.id))
+          << "change " << change.id << " (" << change.description << ") raised no alarm";
+    }
+  } else {
+    EXPECT_GE(found.size(), 1U) << "the south side holds changes B, C and b";
+  }
+  EXPECT_TRUE(unmatched.empty()) << unmatched.size() << " alarm(s) at no change";
+
+  // The websocket carried each alarm.raised once, in sequence order.
+  std::vector<nlohmann::json> events;
+  for (int i = 0; i < 100; ++i) {
+    events = reader.events();
+    std::size_t raised = 0;
+    for (const auto& e : events) raised += e["type"] == "alarm.raised" ? 1U : 0U;
+    if (raised >= alarms.size()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::set<std::int64_t> streamed;
+  std::int64_t last_seq = 0;
+  for (const auto& e : events) {
+    EXPECT_GT(e["seq"].get<std::int64_t>(), last_seq);
+    last_seq = e["seq"].get<std::int64_t>();
+    if (e["type"] == "alarm.raised") streamed.insert(e["data"]["id"].get<std::int64_t>());
+  }
+  std::set<std::int64_t> listed;
+  for (const auto& a : alarms) listed.insert(a["id"].get<std::int64_t>());
+  EXPECT_EQ(streamed, listed);
+
+  // The webhook receiver got each alarm, signed.
+  for (int i = 0; i < 300 && receiver.requests().size() < alarms.size(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::set<std::int64_t> hooked;
+  for (const auto& req : receiver.requests()) {
+    const auto ts = std::stoll(req.headers.at("webhook-timestamp"));
+    EXPECT_EQ(req.headers.at("webhook-signature"),
+              webhooks::Signer(secret).sign(req.headers.at("webhook-id"), ts, req.body));
+    hooked.insert(nlohmann::json::parse(req.body)["data"]["id"].get<std::int64_t>());
+  }
+  EXPECT_EQ(hooked, listed);
+
+  // Evidence and the detection behind an alarm are served.
+  if (!alarms.empty()) {
+    const auto id = std::to_string(alarms[0]["id"].get<std::int64_t>());
+    const auto img = daemon.call(verb::get, "/api/v1/alarms/" + id + "/evidence/current");
+    EXPECT_EQ(img.status, 200);
+    EXPECT_EQ(img.body.substr(1, 3), "PNG");
+  }
+  const auto first_stop = ran["result"]["stops"][0]["detection_id"].get<std::int64_t>();
+  const auto cloud =
+      daemon.call(verb::get, "/api/v1/detections/" + std::to_string(first_stop) + "/cloud");
+  EXPECT_EQ(cloud.status, 200);
+  EXPECT_EQ(cloud.body.substr(0, 3), "ply");
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+/// A one-stop model and a patrol of three stops, stopped during the first detection.
+class Interrupted : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const sim::Scene scene = sim::load_scene(kScene);
+    daemon.start();
+    const auto model = daemon.call(verb::post, "/api/v1/models", "", R"({"name": "one"})");
+    ASSERT_EQ(model.status, 201) << model.body;
+    const auto model_id = model.json()["id"].get<std::int64_t>();
+    const nlohmann::json teach = {{"poses", poses_of(scene.route("reference"), 0, 1)}};
+    const auto job = daemon.call(verb::post, "/api/v1/models/" + std::to_string(model_id) + "/run",
+                                 "", teach.dump());
+    ASSERT_EQ(job.status, 202) << job.body;
+    ASSERT_EQ(wait_job(daemon, job.json()["job_id"], 1800)["state"], "succeeded") << daemon.log();
+    const auto patrol = daemon.call(verb::post, "/api/v1/patrols", "",
+                                    nlohmann::json{{"model_id", model_id}}.dump());
+    ASSERT_EQ(patrol.status, 201) << patrol.body;
+    patrol_id = patrol.json()["id"].get<std::int64_t>();
+    const nlohmann::json run = {{"poses", poses_of(scene.route("patrol"), 0, 3)}};
+    const auto started = daemon.call(
+        verb::post, "/api/v1/patrols/" + std::to_string(patrol_id) + "/run", "", run.dump());
+    ASSERT_EQ(started.status, 202) << started.body;
+    run_job = started.json()["job_id"].get<std::int64_t>();
+    // Wait until the first stop is being worked on.
+    for (int i = 0; i < 6000; ++i) {
+      const auto j = daemon.call(verb::get, "/api/v1/jobs/" + std::to_string(run_job)).json();
+      if (j["state"] == "running" && j["progress"].get<double>() > 0.0) return;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    FAIL() << "the patrol run did not start";
+  }
+
+  /// After the restart: the job failed and says why, the database is sound, the daemon
+  /// serves, and the patrol can be run on.
+  void expect_recovered(const std::string& why) {
+    daemon.start();
+    const auto job = daemon.call(verb::get, "/api/v1/jobs/" + std::to_string(run_job)).json();
+    EXPECT_EQ(job["state"], "failed") << job.dump();
+    EXPECT_NE(job["error"].get<std::string>().find(why), std::string::npos) << job.dump();
+    EXPECT_EQ(daemon.call(verb::get, "/api/v1/patrols/" + std::to_string(patrol_id)).json()["state"],
+              "running");
+    EXPECT_EQ(daemon.terminate(), 0);
+    const std::string check = run_tool({PATROLCTL_BINARY, "db", "check", "--state-dir",
+                                        state.path().string()});
+    EXPECT_NE(check.find("ok"), std::string::npos) << check;
+  }
+
+  TempDir state;
+  DaemonProcess daemon{state, "hardware: {mode: sim, sim: {scene: " + kScene +
+                                  "}}\njobs: {workers: 1, shutdown_grace_ms: 10000}\n"};
+  std::int64_t patrol_id = 0;
+  std::int64_t run_job = 0;
+};
+
+TEST_F(Interrupted, SigtermDuringADetectionExitsCleanlyAndTheJobIsFailed) {
+  const auto t0 = Clock::now();
+  EXPECT_EQ(daemon.terminate(), 0) << daemon.log();
+  // The acquisition stops between sweeps and images: well within the grace.
+  EXPECT_LT(seconds_since(t0), 10.0);
+  expect_recovered("shut down");
+}
+
+TEST_F(Interrupted, SigkillDuringADetectionLeavesASoundDatabaseAndAFailedJob) {
+  daemon.kill_hard();
+  expect_recovered("interrupted");
+}
+
+}  // namespace
+}  // namespace patrol::testing

@@ -1,0 +1,211 @@
+// The models / patrols / detections / simulation routes over a fake pipeline: how bodies
+// are read and refused, who may call what, and what comes back.
+#include <gtest/gtest.h>
+
+#include <numbers>
+
+#include "api_fixture.hpp"
+
+namespace patrol::api {
+namespace {
+
+using patrol::testing::ApiFixture;
+using patrol::testing::body_of;
+using storage::Role;
+
+class FakePipeline : public PipelineService {
+ public:
+  nlohmann::json create_model(const std::string& name, const nlohmann::json&,
+                              const Principal&) override {
+    return {{"id", 7}, {"name", name}, {"status", "recording"}};
+  }
+  storage::Page<nlohmann::json> list_models(int, std::optional<std::int64_t>) override {
+    return {};
+  }
+  std::optional<nlohmann::json> find_model(std::int64_t id) override {
+    if (id != 7) return std::nullopt;
+    return nlohmann::json{{"id", 7}};
+  }
+  bool delete_model(std::int64_t id, const Principal&) override { return id == 7; }
+  std::int64_t acquire_reference_scan(std::int64_t, std::optional<PoseInput> pose,
+                                      const Principal&) override {
+    last_pose = pose;
+    return 11;
+  }
+  std::int64_t build_model(std::int64_t, const Principal&) override { return 12; }
+  std::int64_t teach_route(std::int64_t, const RouteInput& route, const Principal&) override {
+    last_route = route;
+    return 13;
+  }
+  std::optional<std::string> model_cloud_ply(std::int64_t, std::optional<double> voxel) override {
+    last_voxel = voxel;
+    return std::string("ply\n");
+  }
+  nlohmann::json start_patrol(std::int64_t model_id, const Principal&) override {
+    return {{"id", 3}, {"model_id", model_id}};
+  }
+  std::optional<nlohmann::json> find_patrol(std::int64_t) override { return std::nullopt; }
+  std::int64_t patrol_scan(std::int64_t, std::optional<PoseInput>, const Principal&) override {
+    return 14;
+  }
+  std::int64_t finish_patrol(std::int64_t, const Principal&) override { return 15; }
+  std::int64_t run_patrol(std::int64_t, const RouteInput& route, bool finish,
+                          const Principal&) override {
+    last_route = route;
+    last_finish = finish;
+    return 16;
+  }
+  std::optional<nlohmann::json> find_detection(std::int64_t) override { return std::nullopt; }
+  std::optional<std::string> detection_cloud_ply(std::int64_t) override { return std::nullopt; }
+  std::optional<nlohmann::json> detection_regions(std::int64_t) override { return std::nullopt; }
+  std::optional<std::string> alarm_evidence_png(std::int64_t id, bool reference) override {
+    if (id != 5) return std::nullopt;
+    return std::string(reference ? "\x89PNG-ref" : "\x89PNG-cur");
+  }
+  std::optional<nlohmann::json> sim_world() override { return nlohmann::json{{"variant", variant}}; }
+  nlohmann::json set_sim_variant(const std::string& v, const Principal&) override {
+    variant = v;
+    return {{"variant", v}};
+  }
+  nlohmann::json set_sim_fault(const std::string&, const std::optional<std::string>&,
+                               const Principal&) override {
+    return {};
+  }
+  nlohmann::json status() override { return {}; }
+
+  std::optional<PoseInput> last_pose;
+  RouteInput last_route;
+  bool last_finish = false;
+  std::optional<double> last_voxel;
+  std::string variant = "reference";
+};
+
+struct Fixture {
+  Fixture() {
+    f.deps.pipeline = &fake;
+    op = f.token(Role::kOperator, "op");
+    viewer = f.token(Role::kViewer, "viewer");
+  }
+  ApiFixture f;
+  FakePipeline fake;
+  std::string op, viewer;
+};
+
+void expect_field(const Response& res, const std::string& field) {
+  EXPECT_EQ(res.result(), http::status::unprocessable_entity) << res.body();
+  EXPECT_EQ(body_of(res)["field"], field) << res.body();
+}
+
+TEST(PipelineRoutes, WithoutAPipelineTheyAre503) {
+  ApiFixture f;
+  const std::string op = f.token(Role::kOperator, "op");
+  const auto res = f.request(http::verb::post, "/api/v1/models/1/build", op);
+  EXPECT_EQ(res.result(), http::status::service_unavailable) << res.body();
+  EXPECT_FALSE(res[http::field::retry_after].empty());
+}
+
+TEST(PipelineRoutes, RoutePosesAreReadAndCheckedByName) {
+  Fixture x;
+  auto& f = x.f;
+  const auto ok = f.request(http::verb::post, "/api/v1/models/7/run", x.op,
+                            R"({"poses": [{"x_m": 1.5, "y_m": -2, "yaw_deg": 90}]})");
+  ASSERT_EQ(ok.result(), http::status::accepted) << ok.body();
+  EXPECT_EQ(ok[http::field::location], "/api/v1/jobs/13");
+  ASSERT_EQ(x.fake.last_route.poses.size(), 1U);
+  EXPECT_DOUBLE_EQ(x.fake.last_route.poses[0].x_m, 1.5);
+  EXPECT_DOUBLE_EQ(x.fake.last_route.poses[0].y_m, -2.0);
+  EXPECT_NEAR(x.fake.last_route.poses[0].yaw_rad, std::numbers::pi / 2, 1e-12);
+  EXPECT_FALSE(x.fake.last_route.name);
+
+  expect_field(f.request(http::verb::post, "/api/v1/models/7/run", x.op,
+                         R"({"poses": [{"x_m": 1, "y_m": 2}, {"x_m": 1, "y_m": "2"}]})"),
+               "poses[1].y_m");
+  expect_field(f.request(http::verb::post, "/api/v1/models/7/run", x.op,
+                         R"({"poses": [{"x_m": 1, "y_m": 2, "z_m": 0}]})"),
+               "poses[0].z_m");
+  expect_field(f.request(http::verb::post, "/api/v1/models/7/run", x.op, R"({})"), "route");
+  expect_field(f.request(http::verb::post, "/api/v1/models/7/run", x.op,
+                         R"({"route": "patrol", "speed": 2})"),
+               "speed");
+  expect_field(f.request(http::verb::post, "/api/v1/models/7/run", x.op,
+                         R"({"poses": [{"x_m": 1e300, "y_m": 0}]})"),
+               "poses[0].x_m");
+
+  const auto run = f.request(http::verb::post, "/api/v1/patrols/3/run", x.op,
+                             R"({"route": "patrol", "finish": false})");
+  ASSERT_EQ(run.result(), http::status::accepted) << run.body();
+  EXPECT_EQ(x.fake.last_route.name, "patrol");
+  EXPECT_FALSE(x.fake.last_finish);
+}
+
+TEST(PipelineRoutes, OneStopTakesAnOptionalPose) {
+  Fixture x;
+  auto& f = x.f;
+  ASSERT_EQ(f.request(http::verb::post, "/api/v1/models/7/scans", x.op).result(),
+            http::status::accepted);
+  EXPECT_FALSE(x.fake.last_pose);
+  ASSERT_EQ(f.request(http::verb::post, "/api/v1/models/7/scans", x.op,
+                      R"({"pose": {"x_m": 3, "y_m": 4, "yaw_rad": 0.5}})")
+                .result(),
+            http::status::accepted);
+  ASSERT_TRUE(x.fake.last_pose);
+  EXPECT_DOUBLE_EQ(x.fake.last_pose->yaw_rad, 0.5);
+  expect_field(f.request(http::verb::post, "/api/v1/models/7/scans", x.op, R"({"pose": [3, 4]})"),
+               "pose");
+}
+
+TEST(PipelineRoutes, RolesAndIds) {
+  Fixture x;
+  auto& f = x.f;
+  EXPECT_EQ(f.request(http::verb::post, "/api/v1/patrols", x.viewer, R"({"model_id": 7})").result(),
+            http::status::forbidden);
+  const auto started = f.request(http::verb::post, "/api/v1/patrols", x.op, R"({"model_id": 7})");
+  ASSERT_EQ(started.result(), http::status::created) << started.body();
+  EXPECT_EQ(started[http::field::location], "/api/v1/patrols/3");
+  expect_field(f.request(http::verb::post, "/api/v1/patrols", x.op, R"({"model_id": "7"})"),
+               "model_id");
+  EXPECT_EQ(f.request(http::verb::get, "/api/v1/models/8", x.viewer).result(),
+            http::status::not_found);
+  EXPECT_EQ(f.request(http::verb::delete_, "/api/v1/models/7", x.op).result(),
+            http::status::no_content);
+  // Switching the simulated world is for operators; injecting faults for admins.
+  EXPECT_EQ(f.request(http::verb::put, "/api/v1/sim/world", x.viewer, R"({"variant": "changed"})")
+                .result(),
+            http::status::forbidden);
+  ASSERT_EQ(
+      f.request(http::verb::put, "/api/v1/sim/world", x.op, R"({"variant": "changed"})").result(),
+      http::status::ok);
+  EXPECT_EQ(x.fake.variant, "changed");
+  EXPECT_EQ(f.request(http::verb::put, "/api/v1/sim/faults", x.op, R"({"device": "laser"})")
+                .result(),
+            http::status::forbidden);
+}
+
+TEST(PipelineRoutes, EvidenceAndClouds) {
+  Fixture x;
+  auto& f = x.f;
+  const auto cur = f.request(http::verb::get, "/api/v1/alarms/5/evidence/current", x.viewer);
+  ASSERT_EQ(cur.result(), http::status::ok);
+  EXPECT_EQ(cur[http::field::content_type], "image/png");
+  EXPECT_EQ(cur.body(), "\x89PNG-cur");
+  EXPECT_EQ(f.request(http::verb::get, "/api/v1/alarms/5/evidence/reference", x.viewer).body(),
+            "\x89PNG-ref");
+  EXPECT_EQ(f.request(http::verb::get, "/api/v1/alarms/5/evidence/thermal", x.viewer).result(),
+            http::status::not_found);
+  EXPECT_EQ(f.request(http::verb::get, "/api/v1/alarms/6/evidence/current", x.viewer).result(),
+            http::status::not_found);
+  const auto ply = f.request(http::verb::get, "/api/v1/models/7/cloud?voxel_m=0.05", x.viewer);
+  ASSERT_EQ(ply.result(), http::status::ok);
+  EXPECT_EQ(ply[http::field::content_type], "application/vnd.ply");
+  EXPECT_DOUBLE_EQ(x.fake.last_voxel.value_or(0), 0.05);
+  for (const char* bad : {"0", "-1", "x", "1e9"}) {
+    EXPECT_EQ(f.request(http::verb::get, std::string("/api/v1/models/7/cloud?voxel_m=") + bad,
+                        x.viewer)
+                  .result(),
+              http::status::bad_request)
+        << bad;
+  }
+}
+
+}  // namespace
+}  // namespace patrol::api
