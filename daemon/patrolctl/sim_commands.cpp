@@ -19,10 +19,6 @@ namespace po = boost::program_options;
 
 namespace {
 
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 /// The scene and the world of `variant`, with unknown names reported as usage errors.
 struct LoadedWorld {
   sim::Scene scene;
