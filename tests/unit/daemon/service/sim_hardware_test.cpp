@@ -23,6 +23,13 @@ SimHardwareParams quick() {
   return p;
 }
 
+/// Building the lab's world takes seconds: the tests share one robot (each leaves it as
+/// it found it).
+SimHardware& shared() {
+  static SimHardware hw(quick());
+  return hw;
+}
+
 TEST(SimHardware, UnknownVariantAndRouteNameWhatExists) {
   SimHardwareParams p = quick();
   p.variant = "nope";
@@ -32,7 +39,7 @@ TEST(SimHardware, UnknownVariantAndRouteNameWhatExists) {
   } catch (const SimRequestError& e) {
     EXPECT_NE(std::string(e.what()).find("changed"), std::string::npos) << e.what();
   }
-  SimHardware hw(quick());
+  SimHardware& hw = shared();
   EXPECT_EQ(hw.route("reference").size(), hw.scene().route("reference").size());
   try {
     hw.route("lobby");
@@ -45,7 +52,7 @@ TEST(SimHardware, UnknownVariantAndRouteNameWhatExists) {
 }
 
 TEST(SimHardware, ConcurrentAcquisitionsNeverInterleave) {
-  SimHardware hw(quick());
+  SimHardware& hw = shared();
   const auto route = hw.route("reference");
   Acquired a, b;
   std::thread other([&] { b = hw.acquire(route[1]); });
@@ -65,7 +72,7 @@ TEST(SimHardware, ConcurrentAcquisitionsNeverInterleave) {
 }
 
 TEST(SimHardware, InjectedFaultFailsTheAcquisitionUntilRepaired) {
-  SimHardware hw(quick());
+  SimHardware& hw = shared();
   hw.set_fault("laser", DeviceErrorKind::kTimeout);
   try {
     hw.acquire(std::nullopt);
@@ -81,7 +88,7 @@ TEST(SimHardware, InjectedFaultFailsTheAcquisitionUntilRepaired) {
 }
 
 TEST(SimHardware, SwitchingTheVariantKeepsThePose) {
-  SimHardware hw(quick());
+  SimHardware& hw = shared();
   const auto route = hw.route("patrol");
   hw.acquire(route[2]);
   hw.set_variant("changed");
@@ -92,6 +99,7 @@ TEST(SimHardware, SwitchingTheVariantKeepsThePose) {
   const Acquired a = hw.acquire(std::nullopt);
   EXPECT_EQ(a.variant, "changed");
   EXPECT_NEAR(a.raw.T_world_robot_true->translation().x(), route[2].x_m, 1e-9);
+  hw.set_variant("reference");
 }
 
 }  // namespace
