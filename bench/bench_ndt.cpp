@@ -221,17 +221,28 @@ void NdtQuery(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(n));
   state.counters["threads"] = threads;
-  // The room is unchanged: most points should score low.
+  // The room is unchanged: most points should score low. Means over scored points;
+  // `unscored` counts the rest (no model nearby, or a plain model's absent colour).
   double spatial = 0.0;
   double colour = 0.0;
+  std::size_t spatial_n = 0;
+  std::size_t colour_n = 0;
   std::size_t flagged = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    spatial += std::isnan(out.spatial[i]) ? 1.0 : static_cast<double>(out.spatial[i]);
-    colour += std::isnan(out.colour[i]) ? 1.0 : static_cast<double>(out.colour[i]);
+    if (out.spatial_status[i] == ScoreStatus::kScored) {
+      spatial += static_cast<double>(out.spatial[i]);
+      ++spatial_n;
+    }
+    if (out.colour_status[i] == ScoreStatus::kScored) {
+      colour += static_cast<double>(out.colour[i]);
+      ++colour_n;
+    }
     flagged += out.spatial[i] > 0.5F || out.colour[i] > 0.5F ? 1U : 0U;
   }
-  state.counters["mean_spatial"] = spatial / static_cast<double>(n);
-  state.counters["mean_colour"] = colour / static_cast<double>(n);
+  state.counters["mean_spatial"] =
+      spatial / static_cast<double>(std::max<std::size_t>(spatial_n, 1));
+  state.counters["mean_colour"] = colour / static_cast<double>(std::max<std::size_t>(colour_n, 1));
+  state.counters["unscored_spatial"] = static_cast<double>(n - spatial_n) / static_cast<double>(n);
   state.counters["flagged"] = static_cast<double>(flagged) / static_cast<double>(n);
 }
 

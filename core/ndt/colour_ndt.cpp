@@ -405,7 +405,7 @@ void ColourNdt::score_batch(Batch& batch, const Candidates& cand, float toleranc
   }
   ei::pstore(batch.spatial_score.data(), score_of(best_spatial));
   ei::pstore(batch.colour_d2.data(), best_colour);
-  ei::pstore(batch.colour_score.data(), score_of(best_colour));
+  if (any_colour) ei::pstore(batch.colour_score.data(), score_of(best_colour));
 }
 
 namespace {

@@ -3,6 +3,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <cmath>
 #include <functional>
@@ -51,65 +52,73 @@ double largest(const Eigen::Vector3d& lambda, SplitCriterion c) {
   return c == SplitCriterion::kVariance ? a : std::sqrt(a);
 }
 
-// Sums for the mean and unbiased covariance (Eq. 2, 3) of a cell's positions, relative to
-// the cell's corner, and of the colours of its coloured points. Relative to the corner the
-// one-pass form loses nothing: offsets are below a cell, and the normal variance of a
-// wall, ~1e-5 m^2, is far above the double rounding of their squares (~1e-17 m^2).
-// Colours are 8-bit integers: their sums are exact in 64 bits. Scalars, upper triangles:
-// this runs once per point and dominates the build.
-struct Sums {
+// Count, sum and sums of products (upper triangle xx xy xz yy yz zz) of 3-vectors: what
+// the mean and unbiased covariance (Eq. 2, 3) need, in one pass. Scalars, since this runs
+// once per point and dominates the build.
+template <typename T>
+struct MomentSums {
   std::uint64_t n = 0;
-  double x = 0, y = 0, z = 0;
-  double xx = 0, xy = 0, xz = 0, yy = 0, yz = 0, zz = 0;
-  std::uint64_t cn = 0;
-  std::uint64_t r = 0, g = 0, b = 0;
-  std::uint64_t rr = 0, rg = 0, rb = 0, gg = 0, gb = 0, bb = 0;
+  std::array<T, 3> s{};
+  std::array<T, 6> ss{};
 
-  void add(double dx, double dy, double dz) {
+  void add(T a, T b, T c) {
     ++n;
-    x += dx;
-    y += dy;
-    z += dz;
-    xx += dx * dx;
-    xy += dx * dy;
-    xz += dx * dz;
-    yy += dy * dy;
-    yz += dy * dz;
-    zz += dz * dz;
+    s[0] += a;
+    s[1] += b;
+    s[2] += c;
+    ss[0] += a * a;
+    ss[1] += a * b;
+    ss[2] += a * c;
+    ss[3] += b * b;
+    ss[4] += b * c;
+    ss[5] += c * c;
   }
-  void add(Rgb c) {
-    const std::uint64_t cr = c.r;
-    const std::uint64_t cg = c.g;
-    const std::uint64_t cb = c.b;
-    ++cn;
-    r += cr;
-    g += cg;
-    b += cb;
-    rr += cr * cr;
-    rg += cr * cg;
-    rb += cr * cb;
-    gg += cg * cg;
-    gb += cg * cb;
-    bb += cb * cb;
-  }
-  void add(const Eigen::Vector3f& p, const Eigen::Vector3d& corner) {
-    add(static_cast<double>(p.x()) - corner.x(), static_cast<double>(p.y()) - corner.y(),
-        static_cast<double>(p.z()) - corner.z());
-  }
-  // Field-wise a + sign b.
-  static Sums combine(const Sums& a, const Sums& o, bool subtract) {
-    Sums d = a;
+  // Field-wise this + o, or this - o.
+  MomentSums combined(const MomentSums& o, bool subtract) const {
+    MomentSums d = *this;
     const auto f = [subtract](auto& into, auto v) { into = subtract ? into - v : into + v; };
     f(d.n, o.n);
-    f(d.x, o.x), f(d.y, o.y), f(d.z, o.z);
-    f(d.xx, o.xx), f(d.xy, o.xy), f(d.xz, o.xz), f(d.yy, o.yy), f(d.yz, o.yz), f(d.zz, o.zz);
-    f(d.cn, o.cn);
-    f(d.r, o.r), f(d.g, o.g), f(d.b, o.b);
-    f(d.rr, o.rr), f(d.rg, o.rg), f(d.rb, o.rb), f(d.gg, o.gg), f(d.gb, o.gb), f(d.bb, o.bb);
+    for (std::size_t k = 0; k < 3; ++k) f(d.s[k], o.s[k]);
+    for (std::size_t k = 0; k < 6; ++k) f(d.ss[k], o.ss[k]);
     return d;
   }
-  Sums minus(const Sums& o) const { return combine(*this, o, true); }
-  void add(const Sums& o) { *this = combine(*this, o, false); }
+  // Mean and covariance (Eq. 2, 3); n must be > 0.
+  Eigen::Vector3d mean() const {
+    return Eigen::Vector3d(static_cast<double>(s[0]), static_cast<double>(s[1]),
+                           static_cast<double>(s[2])) /
+           static_cast<double>(n);
+  }
+  Eigen::Matrix3d covariance(const Eigen::Vector3d& m) const {
+    if (n < 2) return Eigen::Matrix3d::Zero();
+    const auto d = [](T v) { return static_cast<double>(v); };
+    Eigen::Matrix3d c;
+    c << d(ss[0]), d(ss[1]), d(ss[2]), d(ss[1]), d(ss[3]), d(ss[4]), d(ss[2]), d(ss[4]), d(ss[5]);
+    const auto nd = static_cast<double>(n);
+    return (c - nd * m * m.transpose()) / (nd - 1);
+  }
+};
+
+// The sums of a (sub-)cell: positions relative to the cell's corner, in double, and the
+// colours of its coloured points. Relative to the corner the one-pass form loses nothing:
+// offsets are below a cell, and the normal variance of a wall, ~1e-5 m^2, is far above
+// the double rounding of their squares (~1e-17 m^2). Colours are 8-bit integers: their
+// sums are exact in 64 bits.
+struct Sums {
+  MomentSums<double> position;
+  MomentSums<std::uint64_t> colour;
+
+  void add(const Eigen::Vector3f& p, const Eigen::Vector3d& corner) {
+    position.add(static_cast<double>(p.x()) - corner.x(), static_cast<double>(p.y()) - corner.y(),
+                 static_cast<double>(p.z()) - corner.z());
+  }
+  void add(Rgb c) { colour.add(c.r, c.g, c.b); }
+  Sums minus(const Sums& o) const {
+    return {position.combined(o.position, true), colour.combined(o.colour, true)};
+  }
+  void add(const Sums& o) {
+    position = position.combined(o.position, false);
+    colour = colour.combined(o.colour, false);
+  }
 };
 
 // Mean and unbiased covariance (Eq. 2, 3) of the positions, and of the colours of the
@@ -123,31 +132,17 @@ struct Moments {
   Eigen::Matrix3d colour_cov = Eigen::Matrix3d::Zero();
 };
 
-// Covariance (Eq. 3) from a sum vector, sums of products (upper triangle) and count.
-Eigen::Matrix3d covariance(double n, const Eigen::Vector3d& mean, double xx, double xy, double xz,
-                           double yy, double yz, double zz) {
-  Eigen::Matrix3d c;
-  c << xx, xy, xz, xy, yy, yz, xz, yz, zz;
-  return (c - n * mean * mean.transpose()) / (n - 1);
-}
-
 Moments moments_of(const Sums& t, const Eigen::Vector3d& corner) {
   Moments m;
-  m.count = static_cast<std::size_t>(t.n);
-  if (t.n == 0) return m;
-  const auto n = static_cast<double>(t.n);
-  const Eigen::Vector3d mean = Eigen::Vector3d(t.x, t.y, t.z) / n;
+  m.count = static_cast<std::size_t>(t.position.n);
+  if (m.count == 0) return m;
+  const Eigen::Vector3d mean = t.position.mean();
   m.mean = corner + mean;
-  if (t.n > 1) m.cov = covariance(n, mean, t.xx, t.xy, t.xz, t.yy, t.yz, t.zz);
-  m.colour_count = static_cast<std::size_t>(t.cn);
-  if (t.cn == 0) return m;
-  const auto cn = static_cast<double>(t.cn);
-  const auto d = [](std::uint64_t v) { return static_cast<double>(v); };
-  m.colour_mean = Eigen::Vector3d(d(t.r), d(t.g), d(t.b)) / cn;
-  if (t.cn > 1) {
-    m.colour_cov =
-        covariance(cn, m.colour_mean, d(t.rr), d(t.rg), d(t.rb), d(t.gg), d(t.gb), d(t.bb));
-  }
+  m.cov = t.position.covariance(mean);
+  m.colour_count = static_cast<std::size_t>(t.colour.n);
+  if (m.colour_count == 0) return m;
+  m.colour_mean = t.colour.mean();
+  m.colour_cov = t.colour.covariance(m.colour_mean);
   return m;
 }
 
@@ -492,7 +487,7 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
     NdtBuildStats unused_stats;
     const CellFitter probe(cloud, params, use_colour, unused, unused_stats);
     for (std::uint32_t id : by_key) {
-      if (sums[id].n < params.min_points) {
+      if (sums[id].position.n < params.min_points) {
         ++stats.sparse_cells;
         continue;
       }
@@ -500,7 +495,7 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
       moments[id] = moments_of(sums[id], corners[id]);
       if (probe.splits(moments[id])) {
         gathered_at[id] = gathered;
-        gathered += static_cast<std::size_t>(sums[id].n);
+        gathered += static_cast<std::size_t>(sums[id].position.n);
       }
     }
   }
@@ -515,7 +510,8 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
       for (std::size_t l = 0; l < chunk.keys.size(); ++l) {
         const std::uint32_t id = chunk.global[l];
         chunk.cursor[l] = next[id];
-        if (next[id] != kNotGathered) next[id] += static_cast<std::size_t>(chunk.sums[l].n);
+        if (next[id] != kNotGathered)
+          next[id] += static_cast<std::size_t>(chunk.sums[l].position.n);
       }
     }
     run(chunk_count, [&](std::size_t k) {

@@ -24,9 +24,10 @@ enum class ScoreDistance : std::uint8_t {
   /// The Mahalanobis distance of the part of the offset that lies outside the support of
   /// the Gaussian: along each principal axis, the first sqrt(6 (lambda - floor^2)) (the
   /// extent of a uniform patch with that variance beyond the sensor-noise floor, widened
-  /// so that any in-plane orientation of the patch is covered) is explained by the model.
-  /// Across a surface the support is ~0 and this is Eq. 6; along it, a point anywhere on
-  /// the sampled patch is explained.
+  /// so that any in-plane orientation of the patch is covered) plus
+  /// NdtQueryParams::support_tolerance floor sigmas (the query point's own noise) is
+  /// explained by the model. Across a surface this is Eq. 6 beyond the noise band; along
+  /// it, a point anywhere on the sampled patch is explained.
   kOutsideSupport = 1,
 };
 
