@@ -1,10 +1,13 @@
 # Google Benchmark programs: run by hand (see docs/benchmarks.md), never by ctest.
 
 add_executable(bench_registration bench_registration.cpp)
-target_link_libraries(bench_registration PRIVATE patrol_core opencv_imgcodecs benchmark::benchmark
-  patrol_warnings)
+target_link_libraries(bench_registration PRIVATE patrol_core patrol_dataset opencv_imgcodecs
+  benchmark::benchmark patrol_warnings)
 target_compile_definitions(bench_registration PRIVATE
   PATROL_TESTDATA_DIR="${PROJECT_SOURCE_DIR}/../shared/testdata")
+
+add_executable(bench_storage bench_storage.cpp)
+target_link_libraries(bench_storage PRIVATE patrol_storage benchmark::benchmark patrol_warnings)
 
 # bench_ndt: Colour 3D-NDT build/query throughput (docs/ndt.md). PCL is an optional peer
 # (scripts/install-deps.sh pcl); without it the Pcl* cases are simply absent.
@@ -20,3 +23,19 @@ if(PCL_FOUND)
 else()
   message(STATUS "bench_ndt: PCL not found, peer cases disabled")
 endif()
+
+# Evaluation driver (plain main): colourise's occlusion test against simulated ground truth.
+add_executable(colourise_visibility colourise_visibility.cpp)
+target_link_libraries(colourise_visibility PRIVATE patrol_sim_devices patrol_warnings)
+
+add_executable(sim_preview sim_preview.cpp)
+target_link_libraries(sim_preview PRIVATE patrol_sim opencv_imgcodecs patrol_warnings)
+
+add_executable(sim_scene_check sim_scene_check.cpp)
+target_link_libraries(sim_scene_check PRIVATE patrol_sim opencv_features2d opencv_imgcodecs
+  patrol_warnings)
+
+# bench_detection: visibility map build cost and bytes, detection of one scan
+# (docs/visibility.md, docs/detection.md).
+add_executable(bench_detection bench_detection.cpp)
+target_link_libraries(bench_detection PRIVATE patrol_core benchmark::benchmark patrol_warnings)

@@ -216,8 +216,8 @@ TEST(World, VariantGainAndTintScaleLinearLight) {
   const cv::Mat a = ref.render(cam, looking_along_x({0, 0, 1}), opt);
   const cv::Mat b = dim.render(cam, looking_along_x({0, 0, 1}), opt);
   // Gain 0.5 in linear light is 0.5^(1/2.2) = 0.73 in code values; blue also tinted 0.5.
-  const cv::Vec3b pa = a.at<cv::Vec3b>(10, 20);
-  const cv::Vec3b pb = b.at<cv::Vec3b>(10, 20);
+  const cv::Vec3b& pa = a.at<cv::Vec3b>(10, 20);
+  const cv::Vec3b& pb = b.at<cv::Vec3b>(10, 20);
   for (int c = 0; c < 3; ++c) {
     const double f = c == 0 ? 0.25 : 0.5;
     // One 8-bit level of rounding on each side.
@@ -225,16 +225,23 @@ TEST(World, VariantGainAndTintScaleLinearLight) {
   }
 }
 
-TEST(World, PointLightLambertAndShadow) {
+/// The base scene's materials with other objects and lighting, and no variants.
+json lit_scene(const char* objects, const char* lighting) {
   json doc = base_scene();
   doc.erase("variants");
-  doc["objects"] = json::parse(R"([
+  doc["objects"] = json::parse(objects);
+  doc["lighting"] = json::parse(lighting);
+  return doc;
+}
+
+TEST(World, PointLightLambertAndShadow) {
+  const json doc = lit_scene(R"([
     {"name": "floor", "material": "grey",
      "primitives": [{"type": "quad", "centre": [0, 0, 0], "size": [10, 10], "normal": [0, 0, 1]}]},
     {"name": "blocker", "material": "grey",
      "primitives": [{"type": "box", "centre": [3, 0, 1], "size": [0.2, 0.2, 0.2]}]}
-  ])");
-  doc["lighting"] = json::parse(R"({"ambient": 0.1,
+  ])",
+                             R"({"ambient": 0.1,
     "lights": [{"type": "point", "position": [0, 0, 2], "intensity": 2.0, "falloff_m": 4.0}]})");
   const World world = build_world(parse_scene(doc, "w"), "reference");
   const Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
@@ -244,6 +251,45 @@ TEST(World, PointLightLambertAndShadow) {
   // (6, 0, 0) lies behind the blocker as seen from the light: ambient only with shadows.
   EXPECT_NEAR(world.irradiance({6, 0, 0}, n, true).x(), 0.1, 1e-9);
   EXPECT_GT(world.irradiance({6, 0, 0}, n, false).x(), 0.2);
+}
+
+TEST(World, BakedIrradianceInterpolatesTheExactOne) {
+  const json doc = lit_scene(R"([
+    {"name": "floor", "material": "grey",
+     "primitives": [{"type": "quad", "centre": [0, 0, 0], "size": [6, 6], "normal": [0, 0, 1]}]},
+    {"name": "crate", "material": "grey",
+     "primitives": [{"type": "box", "centre": [1, 1, 0.5], "size": [0.6, 0.4, 1.0], "rpy_deg": [0, 0, 30]}]}
+  ])",
+                             R"({"ambient": 0.1,
+    "lights": [{"type": "point", "position": [-1, -1, 2.5], "intensity": 2.0, "falloff_m": 3.0}]})");
+  WorldOptions options;
+  options.shadows = false;  // a smooth field: interpolation error only
+  const World world = build_world(parse_scene(doc, "w"), "reference", options);
+  Rng rng(3);
+  int tested = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Vector3d o(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0.2, 2.5));
+    const Eigen::Vector3d d =
+        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    const auto hit = world.cast(o, d, 20.0);
+    if (!hit) continue;
+    const Primitive& p = world.primitives()[static_cast<std::size_t>(hit->primitive)];
+    const LocalHit local = describe_hit(p, o, d, hit->distance);
+    // Outward normal: the light map stores the outside of every face.
+    const Eigen::Vector3d n = surface_point(p, local.face, local.uv).second;
+    const Eigen::Vector3d exact = world.irradiance(hit->point, n, false);
+    const Eigen::Vector3d baked = world.baked_irradiance(hit->primitive, local);
+    // Inside a face, bilinear interpolation on h = 5 cm cells errs by about h^2/8 |E''|;
+    // |E''| / E < ~2 /m^2 at >= 2 m from the light: 0.06%, bounded at 0.1%. Within half a
+    // cell of a face border the map holds the border cell's value (clamped), an error of
+    // up to h/2 |E'|, with |E'| / E < ~1.2 /m here: 3%.
+    const double h = options.lightmap_cell_m;
+    const bool border =
+        local.uv.minCoeff() < h / 2 || (local.face_size - local.uv).minCoeff() < h / 2;
+    EXPECT_NEAR(baked.x(), exact.x(), (border ? 0.03 : 1e-3) * exact.x()) << hit->point.transpose();
+    ++tested;
+  }
+  EXPECT_GT(tested, 400);  // about half the random rays point at the floor or the crate
 }
 
 TEST(World, ObjectIdsStableAcrossVariants) {
