@@ -8,6 +8,7 @@
 #include <cassert>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <utility>
 
 namespace patrol {
@@ -133,10 +134,27 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
     v[kInvLambdaMax] = std::nextafter(static_cast<float>(1.0 / lambda_max), 0.0F);
     for (float x : v) cell_bounds_.insert(cell_bounds_.end(), kLaneCount, x);
   };
+  // Within a cell, the query form holds the Gaussians by descending point count: the
+  // query stops once every point of a batch is explained (score_batch), and the
+  // Gaussian of most points is the likeliest to explain them. A fixed order, so a
+  // point's scores still depend on nothing but the point.
+  std::vector<std::uint32_t> lane_order(gaussians_.size());
+  std::iota(lane_order.begin(), lane_order.end(), 0U);
+  for (std::size_t first = 0; first < gaussians_.size();) {
+    std::size_t last = first + 1;
+    while (last < gaussians_.size() && gaussians_[last].cell == gaussians_[first].cell) ++last;
+    std::stable_sort(lane_order.begin() + static_cast<std::ptrdiff_t>(first),
+                     lane_order.begin() + static_cast<std::ptrdiff_t>(last),
+                     [this](std::uint32_t a, std::uint32_t b) {
+                       return gaussians_[a].point_count > gaussians_[b].point_count;
+                     });
+    first = last;
+  }
   bool inserted = false;
   CellRange* range = nullptr;
   for (std::size_t i = 0; i < gaussians_.size(); ++i) {
-    const NdtGaussian& g = gaussians_[i];
+    // Lane i holds Gaussian lane_order[i], of the same cell as Gaussian i.
+    const NdtGaussian& g = gaussians_[lane_order[i]];
     if (range == nullptr || !(g.cell == gaussians_[i - 1].cell)) {
       if (range != nullptr) close_cell();
       const auto id = static_cast<std::uint32_t>(cells_.size());
@@ -214,7 +232,11 @@ EIGEN_STRONG_INLINE Packet term(const float* c, std::size_t k, const Packet& dx,
 // Score = 1 - exp(-d^2) (Eq. 6 as printed is the likelihood of being explained); 1 for
 // d^2 = inf. In float, near 0 the score has steps of 6e-8 (1 - exp rounds there), far
 // below any threshold; -expm1(-d^2) would be exact but costs 5x Eigen's vectorised exp.
+// d^2 = 0 in every lane (every point within the support: most points of an unchanged
+// scene) gives exactly 0 without the exp, as the exp would (pexp(-0) is exactly 1).
 EIGEN_STRONG_INLINE Packet score_of(const Packet& d2) {
+  const Packet zero = ei::pzero(d2);
+  if (!ei::predux_any(ei::pcmp_lt(zero, d2))) return zero;
   return ei::psub(ei::pset1<Packet>(1.0F), ei::pexp(ei::pnegate(d2)));
 }
 
@@ -282,14 +304,28 @@ struct ColourNdt::Batch {
 void ColourNdt::gather(const CellIndex& cell, int corner, NeighbourCandidates mode,
                        Candidates& out) const {
   out.count = 0;
+  out.cell = cell;
+  out.corner = corner;
+  out.mode = mode;
+  out.complete = mode == NeighbourCandidates::kOwnCell;
+  // Own cell first: it usually fits best, and its bound prunes the rest.
+  if (in_key_range(cell)) {
+    const CellRange* r = cells_.find(pack(cell));
+    if (r != nullptr) out.ranges[static_cast<std::size_t>(out.count++)] = *r;
+  }
+  if (out.count == 0) complete(out);
+}
+
+void ColourNdt::complete(Candidates& out) const {
+  if (out.complete) return;
+  out.complete = true;
   const auto add = [&](int dx, int dy, int dz) {
-    const CellIndex n{cell.x + dx, cell.y + dy, cell.z + dz};
+    const CellIndex n{out.cell.x + dx, out.cell.y + dy, out.cell.z + dz};
     if (!in_key_range(n)) return;
     const CellRange* r = cells_.find(pack(n));
     if (r != nullptr) out.ranges[static_cast<std::size_t>(out.count++)] = *r;
   };
-  add(0, 0, 0);  // own cell first: it usually fits best, and its bound prunes the rest
-  if (mode == NeighbourCandidates::kAll) {
+  if (out.mode == NeighbourCandidates::kAll) {
     for (int dx = -1; dx <= 1; ++dx) {
       for (int dy = -1; dy <= 1; ++dy) {
         for (int dz = -1; dz <= 1; ++dz) {
@@ -297,17 +333,17 @@ void ColourNdt::gather(const CellIndex& cell, int corner, NeighbourCandidates mo
         }
       }
     }
-  } else if (mode == NeighbourCandidates::kNearCorner) {
-    const int sx = (corner & 1) != 0 ? 1 : -1;
-    const int sy = (corner & 2) != 0 ? 1 : -1;
-    const int sz = (corner & 4) != 0 ? 1 : -1;
+  } else if (out.mode == NeighbourCandidates::kNearCorner) {
+    const int sx = (out.corner & 1) != 0 ? 1 : -1;
+    const int sy = (out.corner & 2) != 0 ? 1 : -1;
+    const int sz = (out.corner & 4) != 0 ? 1 : -1;
     for (int k = 1; k < 8; ++k) {
       add((k & 1) != 0 ? sx : 0, (k & 2) != 0 ? sy : 0, (k & 4) != 0 ? sz : 0);
     }
   }
 }
 
-void ColourNdt::score_batch(Batch& batch, const Candidates& cand, const NdtQueryParams& q) const {
+void ColourNdt::score_batch(Batch& batch, Candidates& cand, const NdtQueryParams& q) const {
   assert(cand.count > 0 && batch.count > 0);
   batch.pad();
   if (q.distance == ScoreDistance::kOutsideSupport) {
@@ -318,7 +354,7 @@ void ColourNdt::score_batch(Batch& batch, const Candidates& cand, const NdtQuery
 }
 
 template <bool kSupport>
-void ColourNdt::score_batch(Batch& batch, const Candidates& cand, float tolerance) const {
+void ColourNdt::score_batch(Batch& batch, Candidates& cand, float tolerance) const {
   const Packet inf = ei::pset1<Packet>(kInf);
   const float spatial_margin = tolerance * static_cast<float>(params_.spatial_noise_sigma);
   const Packet ms = ei::pset1<Packet>(spatial_margin);
@@ -353,10 +389,26 @@ void ColourNdt::score_batch(Batch& batch, const Candidates& cand, float toleranc
   // lane that cannot use it, its d_s^2 is >= the bound and leaves the minimum and the
   // selection alone. So each lane's result depends on its point alone, whatever batch
   // it is in.
+  //
+  // Once the bound is 0 in every lane (each point lies within the support, widened by
+  // the tolerance, of a Gaussian that also explains its colour: most points of an
+  // unchanged scene), no candidate can change anything, and the rest are not looked at.
   Packet best_spatial = inf;
   Packet best_joint = inf;
   Packet best_colour = inf;
-  for (int k = 0; k < cand.count; ++k) {
+  const auto settled = [&] {
+    const Packet bound = ei::pselect(want, ei::pmax(best_joint, best_spatial), best_spatial);
+    return !ei::predux_any(ei::pcmp_lt(zero, bound));
+  };
+  for (int k = 0;; ++k) {
+    if (k == cand.count) {
+      // The neighbours' candidates are looked up only now, and only if needed: a
+      // settled batch would not look at them anyway.
+      if (cand.complete || settled()) break;
+      complete(cand);
+      if (k == cand.count) break;
+    }
+    if (k > 0 && settled()) break;
     const CellRange range = cand.ranges[static_cast<std::size_t>(k)];
     // A neighbour cell first as a whole: if a lane is delta away from the box around
     // the supports of its Gaussians, each of them has d_s^2 >= delta^2 / lambda_max.
@@ -388,7 +440,10 @@ void ColourNdt::score_batch(Batch& batch, const Candidates& cand, float toleranc
       ds = ei::padd(ds, term<kSupport>(s, 0, dx, dy, dz, ms));
       best_spatial = ei::pmin(best_spatial, ds);
       // Colour only where it can win: d_c^2 >= 0, so d_s^2 alone must beat the best sum.
-      if (!any_colour || coloured_[j] == 0) continue;
+      if (!any_colour || coloured_[j] == 0) {
+        if (settled()) break;
+        continue;
+      }
       if (!ei::predux_any(ei::pand(want, ei::pcmp_lt(ds, best_joint)))) continue;
       const float* c = colour_lanes_.data() + j * kStride;
       const Packet dr = ei::psub(r, at(c, kMean));
@@ -401,6 +456,7 @@ void ColourNdt::score_batch(Batch& batch, const Candidates& cand, float toleranc
       const Packet better = ei::pand(want, ei::pcmp_lt(joint, best_joint));
       best_joint = ei::pselect(better, joint, best_joint);
       best_colour = ei::pselect(better, dc, best_colour);
+      if (settled()) break;
     }
   }
   ei::pstore(batch.spatial_score.data(), score_of(best_spatial));

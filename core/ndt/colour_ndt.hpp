@@ -130,20 +130,30 @@ class ColourNdt {
     std::uint32_t count = 0;
     std::uint32_t bound = 0;  // the cell's entry in cell_bounds_
   };
-  // The candidate Gaussians of a query point: the own cell's range first (if any).
+  // The candidate Gaussians of a query point: the own cell's range first (if any), then
+  // the neighbours', which are only looked up when the own cell leaves a point of the
+  // batch unexplained (`complete` then).
   struct Candidates {
     std::array<CellRange, 27> ranges;
     int count = 0;
+    bool complete = false;
+    CellIndex cell;
+    int corner = 0;
+    NeighbourCandidates mode = NeighbourCandidates::kOwnCell;
   };
   // Up to one SIMD width of query points that share their candidates (colour_ndt.cpp).
   struct Batch;
 
   // corner: bit k set when the point is in the upper half of its cell along axis k.
+  // Gathers the own cell, and the neighbours too when the own cell has no Gaussian.
   void gather(const CellIndex& cell, int corner, NeighbourCandidates mode, Candidates& out) const;
-  // Scores the points of `batch` against `c` (at least one candidate).
-  void score_batch(Batch& batch, const Candidates& c, const NdtQueryParams& q) const;
+  // Adds the neighbours' ranges that out.mode asks for.
+  void complete(Candidates& out) const;
+  // Scores the points of `batch` against `c` (at least one candidate), completing `c`
+  // when the own cell does not explain them all.
+  void score_batch(Batch& batch, Candidates& c, const NdtQueryParams& q) const;
   template <bool kSupport>
-  void score_batch(Batch& batch, const Candidates& c, float tolerance) const;
+  void score_batch(Batch& batch, Candidates& c, float tolerance) const;
 
   NdtParams params_;
   std::vector<NdtGaussian> gaussians_;
