@@ -50,7 +50,7 @@ struct Extent {
 };
 
 Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
-                        double floor_variance,
+                        double floor_variance, double max_ratio,
                         std::vector<float, Eigen::aligned_allocator<float>>& out) {
   // Decomposed in double: the thin axis of a plane is ~1e-4 of the others. The closed
   // form for 3x3 is ~10x faster than the iterative solver and, in double, accurate to
@@ -66,8 +66,13 @@ Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
   // corners, sqrt(6) s from the centre, would poke out of a sqrt(3) s box. sqrt(6) s
   // covers a uniform rectangle of any in-plane orientation, at the price of reaching up
   // to 1.4x beyond a rectangle's true edge (inside a neighbour cell's own support).
+  // The level the build raised small eigenvalues to is the floor or, on large cells,
+  // lambda_max / max_eigenvalue_ratio (regularise() in ndt_build.cpp); neither is
+  // extent, so both are taken off: the ratio cap keeps the inverse conditioned without
+  // making a 2 m wall several centimetres thick to the query.
+  const double raised = std::max(floor_variance, lambda.maxCoeff() / max_ratio);
   const Eigen::Vector3f h =
-      (6.0 * (lambda.array() - floor_variance).max(0.0)).sqrt().matrix().cast<float>();
+      (6.0 * (lambda.array() - raised).max(0.0)).sqrt().matrix().cast<float>();
   std::array<float, kValues> v{};
   for (int k = 0; k < 3; ++k) {
     const auto u = static_cast<std::size_t>(k);
@@ -106,6 +111,7 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
       inv_cell_size_(static_cast<float>(1.0 / params.cell_size)) {
   const double spatial_floor = params_.spatial_noise_sigma * params_.spatial_noise_sigma;
   const double colour_floor = params_.colour_noise_sigma * params_.colour_noise_sigma;
+  const double ratio = params_.max_eigenvalue_ratio;
   spatial_lanes_.reserve(gaussians_.size() * kStride);
   colour_lanes_.reserve(gaussians_.size() * kStride);
   coloured_.resize(gaussians_.size(), 0);
@@ -165,13 +171,13 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
       lambda_max = 0.0;
     }
     ++range->count;
-    const Extent e = append_component(g.mean, g.covariance, spatial_floor, spatial_lanes_);
+    const Extent e = append_component(g.mean, g.covariance, spatial_floor, ratio, spatial_lanes_);
     const Eigen::Vector3d m = g.mean.cast<double>();
     box.extend(m - e.half_size);
     box.extend(m + e.half_size);
     lambda_max = std::max(lambda_max, e.lambda_max);
     if (g.has_colour()) {
-      append_component(g.colour_mean, g.colour_covariance, colour_floor, colour_lanes_);
+      append_component(g.colour_mean, g.colour_covariance, colour_floor, ratio, colour_lanes_);
       coloured_[i] = 1;
       has_colour_ = true;
     } else {

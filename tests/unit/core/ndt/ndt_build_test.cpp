@@ -265,6 +265,39 @@ TEST(NdtBuild, IdenticalPointsGiveTheFloorCovariance) {
   EXPECT_GT(r.model.score({0.35F, 0.2F, 0.1F}, &kGrey).spatial, 0.999F);
 }
 
+TEST(NdtBuild, RatioCapConditionsLargeCellsWithoutThickeningThem) {
+  // A wall filling a 2 m cell, 2 mm noise: in-plane variance (1.96 m)^2 / 12 = 0.32 m^2.
+  // The ratio cap (1000) raises the thin axis to 3.2e-4 m^2 (1.8 cm), above the floor
+  // (1 cm, 1e-4 m^2); with the cap out of the way (1e9) the floor decides.
+  std::mt19937 rng(9);
+  PointCloud cloud;
+  add_patch(cloud, rng, 4000, {0.02, 0.02, 1.0}, {1.96, 0, 0}, {0, 1.96, 0}, 0.002, solid(kGrey));
+  NdtParams params;
+  params.cell_size = 2.0;
+  const NdtBuildResult capped = build_colour_ndt(cloud, params);
+  ASSERT_EQ(capped.model.gaussians().size(), 1U);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(
+      capped.model.gaussians()[0].covariance.cast<double>());
+  const Eigen::Vector3d lambda = es.eigenvalues();
+  // Exactly the cap up to the float storage of the covariance (relative 1e-6 of 0.32).
+  EXPECT_NEAR(lambda[0], lambda[2] / params.max_eigenvalue_ratio, 1e-6);
+  EXPECT_GT(lambda[0], 3.0 * params.spatial_noise_sigma * params.spatial_noise_sigma);
+  params.max_eigenvalue_ratio = 1e9;
+  const NdtBuildResult floored = build_colour_ndt(cloud, params);
+  EXPECT_NEAR(smallest_sigma(floored.model.gaussians()[0].covariance), params.spatial_noise_sigma,
+              1e-5);
+  // The cap conditions the inverse but is not extent: 4 cm off the wall is 2 cm beyond
+  // the 2-sigma tolerance band, d^2 = 0.02^2 / 3.2e-4 = 1.25, score 0.71 (it would be 0
+  // if the raised variance counted as support: half-width sqrt(6 x 2.2e-4) = 3.6 cm).
+  // With the floor alone, d^2 = 0.02^2 / 1e-4 = 4, score 0.98. Tolerances: the fitted
+  // plane's offset (~0.1 mm) moves d^2 by ~1%.
+  const Eigen::Vector3f off(1.0F, 1.0F, 1.04F);
+  EXPECT_NEAR(capped.model.score(off, &kGrey).spatial, 1.0 - std::exp(-1.25), 0.02);
+  EXPECT_NEAR(floored.model.score(off, &kGrey).spatial, 1.0 - std::exp(-4.0), 0.01);
+  // On the wall both explain the point.
+  EXPECT_LT(capped.model.score({1.0F, 1.0F, 1.0F}, &kGrey).spatial, 1e-3F);
+}
+
 TEST(NdtBuild, CellsBelowMinPointsGetNoGaussian) {
   PointCloud cloud;
   for (int c = 0; c < 10; ++c) {
