@@ -49,6 +49,19 @@ struct Extent {
   double lambda_max = 0.0;
 };
 
+// Appends every value of `v` repeated across the SIMD width: one resize, then plain
+// stores (an insert per value costs a call and a capacity check each).
+template <std::size_t kN>
+void append_replicated(const std::array<float, kN>& v,
+                       std::vector<float, Eigen::aligned_allocator<float>>& out) {
+  const std::size_t at = out.size();
+  out.resize(at + kN * kLaneCount);
+  float* dst = out.data() + at;
+  for (float x : v) {
+    for (std::size_t l = 0; l < kLaneCount; ++l) *dst++ = x;
+  }
+}
+
 Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
                         double floor_variance, double max_ratio,
                         std::vector<float, Eigen::aligned_allocator<float>>& out) {
@@ -81,7 +94,7 @@ Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
     v[kHalfWidth + u] = h[k];
     for (int l = 0; l < 3; ++l) v[kAxes + 3 * u + static_cast<std::size_t>(l)] = axes(k, l);
   }
-  for (float x : v) out.insert(out.end(), kLaneCount, x);
+  append_replicated(v, out);
   // The support box |axes y| <= h, seen along the world axes.
   return {es.eigenvectors().cwiseAbs() * h.cast<double>(), lambda.maxCoeff()};
 }
@@ -138,7 +151,7 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
     }
     // Rounded down, so that the bound stays a bound.
     v[kInvLambdaMax] = std::nextafter(static_cast<float>(1.0 / lambda_max), 0.0F);
-    for (float x : v) cell_bounds_.insert(cell_bounds_.end(), kLaneCount, x);
+    append_replicated(v, cell_bounds_);
   };
   // Within a cell, the query form holds the Gaussians by descending point count: the
   // query stops once every point of a batch is explained (score_batch), and the
