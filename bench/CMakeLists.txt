@@ -8,3 +8,10 @@ target_compile_definitions(bench_registration PRIVATE
 # Evaluation driver (plain main): colourise's occlusion test against simulated ground truth.
 add_executable(colourise_visibility colourise_visibility.cpp)
 target_link_libraries(colourise_visibility PRIVATE patrol_sim_devices patrol_warnings)
+
+add_executable(sim_preview sim_preview.cpp)
+target_link_libraries(sim_preview PRIVATE patrol_sim opencv_imgcodecs patrol_warnings)
+
+add_executable(sim_scene_check sim_scene_check.cpp)
+target_link_libraries(sim_scene_check PRIVATE patrol_sim opencv_features2d opencv_imgcodecs
+  patrol_warnings)

@@ -15,3 +15,4 @@ patrol_unit_test(test_stop_acquisition acquisition/stop_acquisition_test.cpp
 patrol_unit_test(test_sim_pan_tilt sim/devices/sim_pan_tilt_test.cpp LIBS patrol_sim_devices)
 patrol_unit_test(test_sim_rig sim/devices/sim_rig_test.cpp
   LIBS patrol_sim_devices nlohmann_json::nlohmann_json)
+patrol_unit_test(test_sim_paper_lab sim/paper_lab_test.cpp LIBS patrol_sim)
