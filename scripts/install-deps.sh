@@ -4,10 +4,12 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake pkg-config
+  build-essential cmake pkg-config ccache
   libeigen3-dev libopencv-dev libboost-dev libboost-program-options-dev
   libsqlite3-dev libsqlitecpp-dev libspdlog-dev libserial-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libssl-dev libyaml-cpp-dev libsystemd-dev
+  clang libclang-rt-14-dev  # the libFuzzer targets (tests/fuzz) build with clang
 )
 # Extra groups: scripts ask for them by name (e.g. `install-deps.sh browser`).
 for group in "$@"; do

@@ -3,9 +3,14 @@ find_package(SQLiteCpp REQUIRED)
 add_library(patrol_storage
   alarm_repository.cpp
   audit_log.cpp
+  counts.cpp
   database.cpp
+  detection_repository.cpp
   event_log.cpp
+  job_repository.cpp
   migrations.cpp
+  model_repository.cpp
+  scan_repository.cpp
   token_repository.cpp
   webhook_repository.cpp
 )

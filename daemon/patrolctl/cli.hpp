@@ -56,6 +56,16 @@ int sim_render(const std::vector<std::string>& args);
 int scan_colourise(const std::vector<std::string>& args);
 int dataset_import_rgbd(const std::vector<std::string>& args);
 int dataset_check(const std::vector<std::string>& args);
+int db_info(const std::vector<std::string>& args);
+int db_check(const std::vector<std::string>& args);
+int db_backup(const std::vector<std::string>& args);
 int cloud_render(const std::vector<std::string>& args);
+int model_build(const std::vector<std::string>& args);
+int register_scans(const std::vector<std::string>& args);
+int emulate_lms200(const std::vector<std::string>& args);
+int emulate_ptu(const std::vector<std::string>& args);
+int token_create(const std::vector<std::string>& args);
+int token_list(const std::vector<std::string>& args);
+int token_revoke(const std::vector<std::string>& args);
 
 }  // namespace patrol::cli
