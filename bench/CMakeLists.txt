@@ -39,3 +39,9 @@ target_link_libraries(sim_scene_check PRIVATE patrol_sim opencv_features2d openc
 # (docs/visibility.md, docs/detection.md).
 add_executable(bench_detection bench_detection.cpp)
 target_link_libraries(bench_detection PRIVATE patrol_core benchmark::benchmark patrol_warnings)
+
+# drivers_vs_sim: one stop through the real drivers on the protocol emulators against the
+# simulated devices (docs/acquisition.md).
+add_executable(drivers_vs_sim drivers_vs_sim.cpp)
+target_link_libraries(drivers_vs_sim PRIVATE patrol_sim_devices patrol_drivers patrol_emulators
+  opencv_imgcodecs patrol_warnings)

@@ -6,12 +6,14 @@ add_library(patrol_hardware)
 target_include_directories(patrol_hardware PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(patrol_hardware PUBLIC patrol_core PRIVATE patrol_warnings)
 target_sources(patrol_hardware PRIVATE
-  devices/clock.cpp devices/device_error.cpp acquisition/stop_acquisition.cpp)
+  devices/clock.cpp devices/device_error.cpp devices/device_health.cpp
+  acquisition/stop_acquisition.cpp)
 
 add_subdirectory(dataset)
 add_subdirectory(sim)
 add_subdirectory(sim/devices)
 add_subdirectory(sick)
 add_subdirectory(ptu)
+add_subdirectory(powercube)
 add_subdirectory(emulators)
 add_subdirectory(drivers)

@@ -64,6 +64,7 @@ int model_build(const std::vector<std::string>& args);
 int register_scans(const std::vector<std::string>& args);
 int emulate_lms200(const std::vector<std::string>& args);
 int emulate_ptu(const std::vector<std::string>& args);
+int emulate_powercube(const std::vector<std::string>& args);
 int token_create(const std::vector<std::string>& args);
 int token_list(const std::vector<std::string>& args);
 int token_revoke(const std::vector<std::string>& args);

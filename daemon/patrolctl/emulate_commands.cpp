@@ -1,4 +1,4 @@
-// patrolctl emulate lms200 / ptu: the protocol emulators in the foreground, on
+// patrolctl emulate lms200 / ptu / powercube: the protocol emulators in the foreground, on
 // pseudo-terminals, until interrupted, so patrold (or any LMS 200 / PTU client) can run
 // "on hardware" with the simulated world behind the wire.
 
@@ -11,6 +11,7 @@
 
 #include "daemon/patrolctl/cli.hpp"
 #include "hardware/emulators/lms200_emulator.hpp"
+#include "hardware/emulators/powercube_emulator.hpp"
 #include "hardware/emulators/ptu_emulator.hpp"
 #include "hardware/emulators/world_ranges.hpp"
 #include "hardware/sim/scene.hpp"
@@ -173,6 +174,32 @@ int emulate_ptu(const std::vector<std::string>& args) {
   signals.wait();
   std::printf("ptu: %llu commands\n", static_cast<unsigned long long>(unit.commands()));
   print_counters("ptu", unit.counters());
+  return 0;
+}
+
+int emulate_powercube(const std::vector<std::string>& args) {
+  po::options_description opt("options");
+  opt.add_options()("link", po::value<std::string>(),
+                    "path of the device link (default: a temp dir)");
+  add_fault_options(opt);
+  po::variables_map vm;
+  if (!parse(args, opt, vm,
+             "patrolctl emulate powercube [--link PATH] [--corrupt P --drop P --refuse P]"))
+    return 0;
+  const SignalWait signals;
+  emulators::PowerCubeEmulatorOptions o;
+  o.link_path = option(vm, "link");
+  o.seed = seed_from(vm);
+  emulators::PowerCubeEmulator unit(o);
+  unit.set_faults(faults_from(vm));
+  std::printf("powercube: %s\n", unit.device_path().c_str());
+  std::printf("%u Bd, modules %d (pan) and %d (tilt); Ctrl-C to stop\n", o.baud, o.pan.id,
+              o.tilt.id);
+  std::fflush(stdout);
+  signals.wait();
+  std::printf("powercube: %llu frames ignored\n",
+              static_cast<unsigned long long>(unit.frames_ignored()));
+  print_counters("powercube", unit.counters());
   return 0;
 }
 

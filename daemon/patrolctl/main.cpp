@@ -32,6 +32,8 @@ const std::map<std::string, Entry>& commands() {
        {register_scans, "register every scan of a dataset against a model, no pose estimate"}},
       {"emulate lms200", {emulate_lms200, "emulate a SICK LMS 200 seeing a scene, on a pty"}},
       {"emulate ptu", {emulate_ptu, "emulate a FLIR/DP pan-tilt unit on a pty"}},
+      {"emulate powercube",
+       {emulate_powercube, "emulate an Amtec PowerCube wrist (M5 over RS-232) on a pty"}},
       {"token create", {token_create, "create an API token (printed once) with a role"}},
       {"token list", {token_list, "list API tokens and their roles"}},
       {"token revoke", {token_revoke, "revoke an API token by name"}},

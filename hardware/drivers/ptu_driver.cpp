@@ -56,7 +56,7 @@ PtuDriver::PtuDriver(PtuConfig config, Clock& clock)
     : config_(std::move(config)),
       clock_(clock),
       link_(kDevice),
-      backoff_(config_.reconnect_initial_s, config_.reconnect_max_s) {
+      link_state_(kDevice, config_.reconnect_initial_s, config_.reconnect_max_s) {
   if (std::abs(config_.pan_sign) != 1 || std::abs(config_.tilt_sign) != 1) {
     throw std::invalid_argument("pan-tilt: axis signs must be +1 or -1");
   }
@@ -74,14 +74,12 @@ void PtuDriver::open() { connect(); }
 
 void PtuDriver::close() {
   link_.close();
-  connected_ = false;
+  link_state_.closed();
 }
 
 void PtuDriver::drop_connection(const std::string& why) {
   link_.close();
-  if (connected_) ++metrics_.disconnects;
-  connected_ = false;
-  last_error_ = why;
+  link_state_.lost(why);
 }
 
 void PtuDriver::connect() {
@@ -89,8 +87,7 @@ void PtuDriver::connect() {
   link_.open(config_.device, config_.baud);
   parser_.reset();
   pending_.clear();
-  connected_ = true;
-  disconnect_reported_ = false;
+  link_state_.opening();
   needs_resync_ = true;  // whatever the unit said before (a banner after power-on) goes
   pan_ = tilt_ = {};
   last_read_.reset();
@@ -125,34 +122,36 @@ void PtuDriver::connect() {
     hold_targets();
   } catch (...) {
     link_.close();
-    connected_ = false;
-    disconnect_reported_ = true;
+    link_state_.open_failed();
     throw;
   }
-  backoff_.reset();
-  if (ever_connected_) ++metrics_.reconnects;
-  ever_connected_ = true;
+  link_state_.opened();
 }
 
 void PtuDriver::require_connected(const char* what) {
-  if (connected_) return;
-  if (!disconnect_reported_) {
-    disconnect_reported_ = true;
-    raise(DeviceErrorKind::kDisconnected, std::string(what) + ": " + last_error_);
+  link_state_.require(what, clock_, [this] { connect(); });
+}
+
+bool PtuDriver::ensure_connected() {
+  if (link_state_.connected()) {
+    // Idle: a closed port reads as a hang-up once the bytes that came before it are read;
+    // those (a late limit hit) are kept for the next command. The unit only talks when
+    // asked, so a few reads drain it.
+    std::vector<std::uint8_t> bytes;
+    for (int i = 0; i < 8; ++i) {
+      bytes.clear();
+      const SerialLink::ReadStatus status = link_.read(bytes, 0.0);
+      if (status == SerialLink::ReadStatus::kHangUp) {
+        drop_connection("unit went away (hang-up on " + config_.device + ")");
+        return false;
+      }
+      if (status != SerialLink::ReadStatus::kData) break;
+      parser_.feed(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()),
+                   pending_);
+    }
+    return true;
   }
-  const double now = clock_.now_s();
-  if (!backoff_.ready(now)) {
-    raise(DeviceErrorKind::kDisconnected,
-          std::string(what) + ": unit absent (" + last_error_ + ")" + backoff_.wait_text(now));
-  }
-  try {
-    connect();
-  } catch (const DeviceError& e) {
-    backoff_.failed(clock_.now_s());
-    ++metrics_.reconnect_failures;
-    last_error_ = e.what();
-    throw;
-  }
+  return link_state_.ensure(clock_, [this] { connect(); });
 }
 
 // ---- Exchanges ---------------------------------------------------------------------------
@@ -166,8 +165,7 @@ std::optional<PtuReply> PtuDriver::next_reply(double deadline_s) {
     const SerialLink::ReadStatus status = link_.read(bytes, left);
     if (status == SerialLink::ReadStatus::kHangUp) {
       drop_connection("unit went away (hang-up on " + config_.device + ")");
-      disconnect_reported_ = true;
-      raise(DeviceErrorKind::kDisconnected, last_error_);
+      raise(DeviceErrorKind::kDisconnected, link_state_.last_error());
     }
     if (status == SerialLink::ReadStatus::kData) {
       parser_.feed(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()),
@@ -205,7 +203,6 @@ void PtuDriver::resync() {
         link_.write(probe);
       } catch (const DeviceError& e) {
         drop_connection(e.what());
-        disconnect_reported_ = true;
         throw;
       }
       const double deadline = clock_.now_s() + config_.command_timeout_s;
@@ -247,7 +244,6 @@ std::vector<PtuReply> PtuDriver::exchange(const std::vector<std::string>& comman
     link_.write(text);
   } catch (const DeviceError& e) {
     drop_connection(e.what());
-    disconnect_reported_ = true;
     throw;
   }
   ++metrics_.commands;
@@ -362,6 +358,9 @@ const ptu::AxisCalibration& PtuDriver::calibration(Axis axis) const {
 PtuMetrics PtuDriver::metrics() const {
   PtuMetrics m = metrics_;
   m.parser = parser_.counters();
+  m.disconnects = link_state_.disconnects();
+  m.reconnects = link_state_.reconnects();
+  m.reconnect_failures = link_state_.reconnect_failures();
   return m;
 }
 

@@ -17,7 +17,7 @@
 
 #include "hardware/devices/clock.hpp"
 #include "hardware/devices/pan_tilt.hpp"
-#include "hardware/drivers/backoff.hpp"
+#include "hardware/drivers/reconnection.hpp"
 #include "hardware/drivers/serial_link.hpp"
 #include "hardware/ptu/ptu_protocol.hpp"
 
@@ -99,9 +99,15 @@ class PtuDriver final : public PanTilt {
   void reset();
   void set_acceleration(double pan_deg_s2, double tilt_deg_s2);
 
+  /// For a caller that polls while nothing else talks to the unit (the daemon's hardware
+  /// strand between stops): notices a hang-up without sending anything, and reopens a
+  /// vanished unit when the backoff allows. True when connected. Never throws for the
+  /// device: a loss noticed here is not thrown again by the next command.
+  bool ensure_connected();
+
   const ptu::AxisCalibration& calibration(ptu::Axis axis) const;
   PtuMetrics metrics() const;
-  bool connected() const { return connected_; }
+  bool connected() const { return link_state_.connected(); }
 
  private:
   void connect();
@@ -140,12 +146,8 @@ class PtuDriver final : public PanTilt {
   SerialLink link_;
   ptu::PtuReplyParser parser_;
   std::vector<ptu::PtuReply> pending_;  ///< parsed lines not consumed yet
-  bool connected_ = false;
-  bool disconnect_reported_ = true;
-  bool ever_connected_ = false;
   bool needs_resync_ = false;
-  std::string last_error_;
-  Backoff backoff_;
+  Reconnection link_state_;
   PtuMetrics metrics_;
 
   ptu::AxisCalibration pan_;

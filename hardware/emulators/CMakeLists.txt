@@ -5,8 +5,9 @@ add_library(patrol_emulators
   serial_emulator.cpp
   lms200_emulator.cpp
   ptu_emulator.cpp
+  powercube_emulator.cpp
   world_ranges.cpp)
 target_include_directories(patrol_emulators PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(patrol_emulators
-  PUBLIC patrol_sick patrol_ptu patrol_sim Threads::Threads
+  PUBLIC patrol_sick patrol_ptu patrol_powercube patrol_sim Threads::Threads
   PRIVATE util patrol_warnings)

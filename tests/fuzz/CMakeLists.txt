@@ -6,7 +6,7 @@ if(PATROL_CLANGXX)
   add_test(NAME fuzz_protocol_parsers
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-fuzz.sh ${CMAKE_CURRENT_BINARY_DIR} 20)
   set_tests_properties(fuzz_protocol_parsers PROPERTIES
-    LABELS fuzz TIMEOUT 240 ENVIRONMENT "CLANGXX=${PATROL_CLANGXX}")
+    LABELS fuzz TIMEOUT 300 ENVIRONMENT "CLANGXX=${PATROL_CLANGXX}")
 else()
   message(STATUS "clang++ not found: fuzz_protocol_parsers not registered")
 endif()

@@ -16,10 +16,11 @@ flags=(-std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recov
 declare -A sources=(
   [lms200_telegram]="$src/hardware/sick/lms200_telegram.cpp $src/hardware/sick/lms200_reply.cpp $src/hardware/sick/lms200_interlace.cpp"
   [ptu_reply]="$src/hardware/ptu/ptu_protocol.cpp"
+  [powercube_frame]="$src/hardware/powercube/powercube_protocol.cpp"
   [api_request]="$src/api/target.cpp $src/api/json_input.cpp $src/api/problem.cpp"
 )
 status=0
-for target in lms200_telegram ptu_reply api_request; do
+for target in lms200_telegram ptu_reply powercube_frame api_request; do
   bin="$out/${target}_fuzz"
   # shellcheck disable=SC2086 # the source list is split on purpose
   "$cxx" "${flags[@]}" "$here/${target}_fuzz.cpp" ${sources[$target]} -o "$bin"

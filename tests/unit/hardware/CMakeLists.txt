@@ -25,3 +25,10 @@ patrol_unit_test(test_world_ranges emulators/world_ranges_test.cpp
 patrol_unit_test(test_acquisition_on_emulators drivers/acquisition_on_emulators_test.cpp
   LIBS patrol_drivers patrol_emulators opencv_imgcodecs)
 patrol_unit_test(test_sim_paper_lab sim/paper_lab_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_device_health devices/device_health_test.cpp LIBS patrol_hardware)
+patrol_unit_test(test_device_removal drivers/device_removal_test.cpp
+  LIBS patrol_drivers patrol_emulators)
+patrol_unit_test(test_powercube_protocol powercube/powercube_protocol_test.cpp
+  LIBS patrol_powercube)
+patrol_unit_test(test_powercube_driver drivers/powercube_driver_test.cpp
+  LIBS patrol_drivers patrol_emulators)
