@@ -35,12 +35,17 @@ find_package(Threads REQUIRED)
 include(GNUInstallDirs)
 include(cmake/PatrolWarnings.cmake)
 
+# The staged dashboard (web_static/CMakeLists.txt fills it; patrold built here serves it
+# when no installed copy exists).
+set(PATROL_WEB_DIR ${CMAKE_BINARY_DIR}/web)
+
 add_subdirectory(core)
 add_subdirectory(hardware)
 add_subdirectory(storage)
 add_subdirectory(api)
 add_subdirectory(daemon)
 add_subdirectory(systemd)
+add_subdirectory(web_static)
 
 if(PATROL_BUILD_TESTS)
   enable_testing()

@@ -14,7 +14,7 @@ hardware:
 api:
   io_threads: 2
   allow_anonymous_loopback: true
-  web_root: ""                # e.g. /usr/share/patrold/web
+  # web_root: /usr/share/patrold/web  # default: the installed dashboard, else the build's; "" serves none
   tls:
     certificate: ""
     key: ""

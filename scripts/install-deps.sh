@@ -11,11 +11,18 @@ packages=(
   libssl-dev libyaml-cpp-dev libsystemd-dev
   clang libclang-rt-14-dev  # the libFuzzer targets (tests/fuzz) build with clang
 )
+# Node.js and npm: the build stages the dashboard with three.js from the npm registry
+# (web_static/package-lock.json). Debian's, unless a node with npm is already there (a
+# machine may carry a newer Node.js from elsewhere, which Debian's npm would conflict with).
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  packages+=(nodejs npm)
+fi
 # Extra groups: scripts ask for them by name (e.g. `install-deps.sh browser`).
 for group in "$@"; do
   case "$group" in
     pcl) packages+=(libpcl-dev) ;;
-    *) echo "install-deps.sh: unknown group '$group' (known: pcl)" >&2; exit 2 ;;
+    browser) packages+=(chromium) ;;  # the browser tests (tests/browser) drive it headless
+    *) echo "install-deps.sh: unknown group '$group' (known: pcl, browser)" >&2; exit 2 ;;
   esac
 done
 

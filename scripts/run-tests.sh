@@ -5,6 +5,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 scripts/install-deps.sh
+# Chromium for the browser tests; without it they are skipped (and say so), not failed.
+scripts/install-deps.sh browser ||
+  echo "run-tests.sh: Chromium could not be installed; the browser tests will be skipped" >&2
 
 build_dir=${BUILD_DIR:-build}
 jobs=$(nproc)

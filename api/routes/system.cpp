@@ -1,4 +1,4 @@
-// GET /health, /api/v1/status, /metrics, /api/v1/openapi.json, websocket tickets,
+// GET /health, /api/v1/status, /api/v1/whoami, /metrics, /api/v1/openapi.json, websocket tickets,
 // backups and the audit log.
 #include <boost/beast/http/field.hpp>
 
@@ -29,6 +29,14 @@ void add_system_routes(Router& router, RouteDeps& deps) {
                 nlohmann::json status = deps.daemon.status();
                 status["websocket_clients"] = deps.hub.size();
                 return json_response(c.request, http::status::ok, status);
+              }});
+
+  // The dashboard enables what the role allows, rather than learn it from refusals.
+  router.add({http::verb::get, "/api/v1/whoami", Role::kViewer, [](RouteContext& c) {
+                return json_response(c.request, http::status::ok,
+                                     {{"name", c.principal.name},
+                                      {"role", storage::to_string(c.principal.role)},
+                                      {"anonymous", c.principal.anonymous}});
               }});
 
   router.add({http::verb::get, "/metrics", Role::kViewer, [&deps](RouteContext& c) {

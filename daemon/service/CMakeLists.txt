@@ -5,7 +5,9 @@ find_package(yaml-cpp REQUIRED)
 add_library(patrol_service app.cpp config.cpp job_pool.cpp logging.cpp operations.cpp
   systemd_notify.cpp)
 target_include_directories(patrol_service PUBLIC ${PROJECT_SOURCE_DIR})
-target_compile_definitions(patrol_service PRIVATE PATROL_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(patrol_service PRIVATE PATROL_VERSION="${PROJECT_VERSION}"
+  PATROL_INSTALLED_WEB_ROOT="${CMAKE_INSTALL_FULL_DATADIR}/patrold/web"
+  PATROL_BUILD_WEB_ROOT="${PATROL_WEB_DIR}")
 target_link_libraries(patrol_service
   PUBLIC patrol_api patrol_webhooks patrol_storage yaml-cpp
   PRIVATE PkgConfig::LIBSYSTEMD patrol_warnings)

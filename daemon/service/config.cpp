@@ -235,6 +235,16 @@ void apply(const YAML::Node& node, const std::string& prefix, Config& config,
 
 }  // namespace
 
+std::optional<std::filesystem::path> default_web_root() {
+  for (const char* dir : {PATROL_INSTALLED_WEB_ROOT, PATROL_BUILD_WEB_ROOT}) {
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(std::filesystem::path(dir) / "index.html", ec)) {
+      return std::filesystem::path(dir);
+    }
+  }
+  return std::nullopt;
+}
+
 std::filesystem::path Config::database_path() const {
   const std::filesystem::path file(database_file);
   return file.is_absolute() ? file : state_dir / file;

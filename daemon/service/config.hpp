@@ -20,6 +20,11 @@ class ConfigError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Where the dashboard is when the configuration does not say: the installed copy
+/// (<datadir>/patrold/web) when it holds an index.html, else this build's staged copy,
+/// else none (the API alone is served).
+std::optional<std::filesystem::path> default_web_root();
+
 /// Everything patrold can be told, with the defaults it runs with when no file is given.
 /// docs/configuration.md documents every key; a test checks that it names each one.
 struct Config {
@@ -42,7 +47,7 @@ struct Config {
   /// Without tokens, loopback clients act as admin: only in simulation on a loopback
   /// listen address, and the log says so at start.
   bool allow_anonymous_loopback = true;
-  std::optional<std::filesystem::path> web_root;
+  std::optional<std::filesystem::path> web_root = default_web_root();  ///< "" in a file: none
   std::optional<std::filesystem::path> tls_certificate;
   std::optional<std::filesystem::path> tls_key;
 

@@ -86,7 +86,7 @@ TEST(Config, EveryKeyIsDocumentedAndInTheExample) {
   EXPECT_EQ(example.job_queue, defaults.job_queue);
   EXPECT_EQ(example.dispatcher.timeout, defaults.dispatcher.timeout);
   EXPECT_EQ(example.dispatcher.backoff_max_s, defaults.dispatcher.backoff_max_s);
-  EXPECT_FALSE(example.web_root.has_value());
+  EXPECT_EQ(example.web_root, defaults.web_root);
 }
 
 }  // namespace

@@ -1,0 +1,155 @@
+// The demo tour from the dashboard, in headless Chromium against the real patrold on the
+// simulated paper_lab: teach the reference tour, switch the world to its changed variant,
+// run the patrol, watch the alarms arrive live, open one (both evidence images load),
+// acknowledge it, see the 3D view render the model and the differences, switch colouring.
+// PATROL_SAVE_SCREENSHOTS=DIR also writes the alarm and 3D views there as small PNGs.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import path from 'node:path';
+import { Daemon, launch, openPage, requireEnvironment, saveArtifact, tempDir, unexpected } from './harness.mjs';
+
+const chromium = requireEnvironment();
+const CONFIG = `hardware: {mode: sim, sim: {scene: "${process.env.PATROL_SOURCE_DIR}/hardware/sim/scenes/paper_lab.json"}}
+jobs: {workers: 1, queue: 8, shutdown_grace_ms: 2000}`;
+const REFUSED = ['status of 401', 'status of 403', 'status of 404'];
+const TOUR_TIMEOUT_MS = 240000;
+
+let daemon;
+let browser;
+let operator;
+
+before(async () => {
+  daemon = new Daemon(tempDir('tour'), CONFIG);
+  operator = daemon.token('operator', 'alice');
+  await daemon.start();
+  const models = await daemon.api('GET', '/api/v1/models', operator);
+  if (models.status === 404) {
+    console.log('SKIP: this patrold has no teach/patrol routes (GET /api/v1/models is 404)');
+    await daemon.stop();
+    process.exit(77);
+  }
+  browser = await launch(chromium);
+});
+
+after(async () => {
+  await browser?.close();
+  await daemon?.stop();
+});
+
+async function waitForText(page, selector, pattern, timeout = 8000) {
+  await page.waitForFunction(([s, p]) => new RegExp(p).test(document.querySelector(s)?.textContent || ''),
+    [selector, pattern.source], { timeout });
+}
+
+/** Waits for the job the last control action queued to succeed (from the job log). */
+async function waitForJob(page, timeout) {
+  const id = await page.evaluate(() => window.patrolDashboard.control.jobs[0]?.id);
+  assert.ok(id, 'a job was queued');
+  await page.waitForFunction((j) => {
+    const li = document.querySelector(`#job-log li[data-job-id="${j}"]`);
+    return li && ['succeeded', 'failed', 'cancelled'].includes(li.dataset.state);
+  }, id, { timeout });
+  const state = await page.getAttribute(`#job-log li[data-job-id="${id}"]`, 'data-state');
+  assert.equal(state, 'succeeded', await page.textContent(`#job-log li[data-job-id="${id}"]`));
+}
+
+/** Share of pixels in the centre third of a PNG that differ from the background. */
+async function centreCoverage(page, png) {
+  return page.evaluate(async (b64) => {
+    const img = await createImageBitmap(await (await fetch(`data:image/png;base64,${b64}`)).blob());
+    const c = new OffscreenCanvas(img.width, img.height);
+    const ctx = c.getContext('2d');
+    ctx.drawImage(img, 0, 0);
+    const x0 = Math.floor(img.width / 3);
+    const y0 = Math.floor(img.height / 3);
+    const d = ctx.getImageData(x0, y0, Math.floor(img.width / 3), Math.floor(img.height / 3)).data;
+    let lit = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i] + d[i + 1] + d[i + 2] > 60) lit++;
+    return lit / (d.length / 4);
+  }, png.toString('base64'));
+}
+
+test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TOUR_TIMEOUT_MS + 60000 }, async () => {
+  const t0 = Date.now();
+  const { page, context, errors, loadMs } = await openPage(browser, `${daemon.url}/ui/index.html`, { token: operator });
+  console.log(`page load: ${loadMs} ms`);
+  await waitForText(page, '#st-stream', /live/);
+
+  // Teach: a new model, the scene's reference route, built in the same job.
+  await page.click('#tab-control');
+  await page.fill('#teach-name', 'paper_lab reference');
+  await page.click('#teach-create');
+  await waitForText(page, '#control-message', /model #\d+ .* created/);
+  await page.click('#teach-route');
+  await waitForJob(page, TOUR_TIMEOUT_MS);
+  const teachS = (Date.now() - t0) / 1000;
+
+  // Patrol in the changed world; alarms arrive over the websocket while we watch.
+  await page.waitForFunction(() => [...document.querySelectorAll('#patrol-model option')].some((o) => /ready/.test(o.textContent)));
+  const variants = await page.$$eval('#patrol-world option', (os) => os.map((o) => o.value).filter(Boolean));
+  assert.ok(variants.includes('changed'), `the simulated world has a changed variant: ${variants}`);
+  await page.selectOption('#patrol-world', 'changed');
+  await page.click('#patrol-start');
+  await waitForText(page, '#control-message', /patrol #\d+ started/);
+  await page.click('#patrol-run');
+  await waitForJob(page, TOUR_TIMEOUT_MS);
+  const patrolS = (Date.now() - t0) / 1000 - teachS;
+  await page.click('#tab-alarms');
+  await page.waitForSelector('#alarm-list li.fresh', { timeout: 10000 });
+  const raised = await page.locator('#alarm-list li').count();
+  console.log(`teach ${teachS.toFixed(1)} s, patrol ${patrolS.toFixed(1)} s, ${raised} alarms live`);
+  assert.ok(raised >= 1);
+
+  // Open the first alarm: both crops load.
+  await page.click('#alarm-list li:first-child button');
+  await page.waitForSelector('#ev-current[data-state="loaded"] canvas', { timeout: 10000 });
+  await page.waitForSelector('#ev-reference[data-state="loaded"] canvas', { timeout: 10000 });
+  const alarmId = Number(await page.getAttribute('#alarm-list li:first-child', 'data-alarm-id'));
+  const dir = process.env.PATROL_SAVE_SCREENSHOTS;
+  const alarmShot = await page.screenshot();
+  saveArtifact('alarm-view.png', alarmShot);
+  if (dir) await page.screenshot({ path: path.join(dir, 'dashboard-alarm.png') });
+
+  await page.fill('#ack-note', 'tour: seen on the evidence');
+  await page.click('#ack-button');
+  await waitForText(page, '#ack-message', new RegExp(`#${alarmId} acknowledged by alice`));
+
+  // 3D: the model cloud, the differences, the regions; the centre is not blank.
+  await page.click('#alarm-in-3d');
+  await page.waitForFunction(() => window.patrolDashboard.view3d && window.patrolDashboard.sceneState.model?.cloud?.count > 0,
+    null, { timeout: 30000 });
+  await page.click('#v3-reset');
+  await page.waitForTimeout(300);
+  const canvas = page.locator('#v3-canvas canvas');
+  const spatial = await canvas.screenshot();
+  const coverage = await centreCoverage(page, spatial);
+  console.log(`3D centre coverage: ${(coverage * 100).toFixed(1)} % of pixels lit`);
+  assert.ok(coverage > 0.05, `the centre of the 3D view is not blank (${coverage})`);
+  const stats = await page.evaluate(() => ({
+    points: window.patrolDashboard.sceneState.model.cloud.count,
+    diff: window.patrolDashboard.sceneState.detection?.cloud?.count ?? 0,
+    regions: window.patrolDashboard.sceneState.regions.length,
+  }));
+  const frame = await page.evaluate(() => window.patrolDashboard.view3d.measure(60));
+  console.log(`3D: ${stats.points} model points, ${stats.diff} difference points, ${stats.regions} regions; ` +
+    `frame ${frame.mean_ms.toFixed(1)} ms mean, ${frame.p95_ms.toFixed(1)} ms p95 (software GL)`);
+  assert.ok(stats.regions >= 1);
+  saveArtifact('3d-spatial.png', spatial);
+  if (dir) await page.screenshot({ path: path.join(dir, 'dashboard-3d.png') });
+
+  await page.selectOption('#v3-colour', 'colour');
+  await waitForText(page, '#legend-title', /colour score/);
+  await page.waitForTimeout(300);
+  const colour = await canvas.screenshot();
+  saveArtifact('3d-colour.png', colour);
+  if (stats.diff > 0) assert.notDeepEqual(colour, spatial, 'switching the colouring repaints the differences');
+
+  // The plan view draws too.
+  await page.click('#tab-plan');
+  await page.waitForTimeout(200);
+  assert.ok(await centreCoverage(page, await page.locator('#plan').screenshot()) > 0.01);
+
+  assert.deepEqual(unexpected(errors, REFUSED), []);
+  await context.close();
+  console.log(`tour: ${((Date.now() - t0) / 1000).toFixed(1)} s`);
+});

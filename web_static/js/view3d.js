@@ -1,0 +1,249 @@
+// The 3D view: the reference model's (server-decimated) cloud in its own colours, the
+// latest difference cloud coloured by spatial or colour score, change regions as boxes that
+// open their alarm when clicked, and the robot's poses. Renders on demand (a camera move,
+// new data), so an idle dashboard costs no GPU.
+import * as THREE from '../vendor/three/three.module.js';
+import { OrbitControls } from '../vendor/three/OrbitControls.js';
+import { ramp, kindColour } from './colormap.js';
+
+export class View3D {
+  /** @param host element the canvas goes into; onPick(region) when a box is clicked */
+  constructor(host, onPick) {
+    this.host = host;
+    this.onPick = onPick;
+    this.colouring = 'spatial';
+    this.regions = [];
+    this.pickables = [];
+    this.frameTimes = [];
+    this.renderer = null;
+    this.error = null;
+  }
+
+  /** Creates the WebGL context; false (and `error`) when the browser has no WebGL. */
+  init() {
+    try {
+      this.renderer = new THREE.WebGLRenderer({ antialias: true });
+    } catch (e) {
+      this.error = `WebGL is not available in this browser (${e.message})`;
+      return false;
+    }
+    this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+    this.renderer.setClearColor(0x05080b);
+    this.host.appendChild(this.renderer.domElement);
+    this.scene = new THREE.Scene();
+    this.camera = new THREE.PerspectiveCamera(55, 1, 0.05, 500);
+    this.camera.up.set(0, 0, 1);  // the map frame is z-up
+    this.camera.position.set(-6, -8, 7);
+    this.controls = new OrbitControls(this.camera, this.renderer.domElement);
+    this.controls.listenToKeyEvents(this.host);  // arrows pan, shift/ctrl+arrows orbit
+    this.controls.addEventListener('change', () => this.requestRender());
+    this.host.addEventListener('keydown', (e) => {
+      if (e.key === '+' || e.key === '=') { this.controls.dollyIn(1.2); this.controls.update(); }
+      else if (e.key === '-') { this.controls.dollyOut(1.2); this.controls.update(); }
+    });
+
+    this.groups = {
+      model: new THREE.Group(), diff: new THREE.Group(), boxes: new THREE.Group(), poses: new THREE.Group(),
+    };
+    for (const g of Object.values(this.groups)) this.scene.add(g);
+    const grid = new THREE.GridHelper(20, 20, 0x334455, 0x1c2630);
+    grid.rotation.x = Math.PI / 2;  // GridHelper lies in x-z; the floor is x-y here
+    this.scene.add(grid);
+    this.scene.add(new THREE.AxesHelper(1));
+
+    // A click (not a drag) on a box opens its region's alarm.
+    let down = null;
+    const el = this.renderer.domElement;
+    el.addEventListener('pointerdown', (e) => { down = [e.clientX, e.clientY]; });
+    el.addEventListener('pointerup', (e) => {
+      if (!down || Math.hypot(e.clientX - down[0], e.clientY - down[1]) > 4) return;
+      const hit = this.pick(e.clientX, e.clientY);
+      if (hit) this.onPick(hit);
+    });
+    new ResizeObserver(() => this.resize()).observe(this.host);
+    this.resize();
+    return true;
+  }
+
+  resize() {
+    if (!this.renderer) return;
+    const w = Math.max(1, this.host.clientWidth);
+    const h = Math.max(1, this.host.clientHeight);
+    this.renderer.setSize(w, h, false);
+    this.renderer.domElement.style.width = '100%';
+    this.renderer.domElement.style.height = '100%';
+    this.camera.aspect = w / h;
+    this.camera.updateProjectionMatrix();
+    this.requestRender();
+  }
+
+  requestRender() {
+    if (!this.renderer || this.pending) return;
+    this.pending = true;
+    requestAnimationFrame(() => {
+      this.pending = false;
+      this.render();
+    });
+  }
+
+  render() {
+    const t0 = performance.now();
+    this.renderer.render(this.scene, this.camera);
+    this.frameTimes.push(performance.now() - t0);
+    if (this.frameTimes.length > 120) this.frameTimes.shift();
+  }
+
+  /** Renders `frames` frames back to back, orbiting a little; mean and max ms per frame. */
+  async measure(frames = 60) {
+    const times = [];
+    for (let i = 0; i < frames; i++) {
+      await new Promise((r) => requestAnimationFrame(r));
+      this.controls.rotateLeft(0.01);
+      this.controls.update();
+      const t0 = performance.now();
+      this.renderer.render(this.scene, this.camera);
+      this.renderer.getContext().finish();  // include the GPU (software GL) work
+      times.push(performance.now() - t0);
+    }
+    times.sort((a, b) => a - b);
+    return { frames, mean_ms: times.reduce((s, t) => s + t, 0) / frames, p95_ms: times[Math.floor(frames * 0.95)] };
+  }
+
+  static clear(group) {
+    for (const child of [...group.children]) {
+      group.remove(child);
+      child.traverse?.((o) => { o.geometry?.dispose(); o.material?.dispose?.(); });
+    }
+  }
+
+  /** The model cloud: {positions Float32Array(3n), colours Float32Array(3n) in 0..1}. */
+  setModelCloud(cloud) {
+    View3D.clear(this.groups.model);
+    this.modelBounds = null;
+    if (!cloud || cloud.count === 0) { this.requestRender(); return; }
+    const geo = new THREE.BufferGeometry();
+    geo.setAttribute('position', new THREE.BufferAttribute(cloud.positions, 3));
+    geo.setAttribute('color', new THREE.BufferAttribute(cloud.colours, 3));
+    geo.computeBoundingBox();
+    this.modelBounds = geo.boundingBox;
+    const mat = new THREE.PointsMaterial({ size: 0.04, vertexColors: true, sizeAttenuation: true });
+    this.groups.model.add(new THREE.Points(geo, mat));
+    this.requestRender();
+  }
+
+  /** The difference cloud: positions and per-point scores {spatial, colour} (Float32Array). */
+  setDifferenceCloud(cloud) {
+    this.diff = cloud;
+    this.paintDifference();
+  }
+
+  setColouring(mode) {
+    this.colouring = mode;
+    this.paintDifference();
+  }
+
+  paintDifference() {
+    View3D.clear(this.groups.diff);
+    const cloud = this.diff;
+    if (!cloud || cloud.count === 0) { this.requestRender(); return; }
+    const scores = cloud.scores[this.colouring] || new Float32Array(cloud.count);
+    const colours = new Float32Array(cloud.count * 3);
+    const c = [0, 0, 0];
+    for (let i = 0; i < cloud.count; i++) {
+      ramp(scores[i], c);
+      colours[3 * i] = c[0];
+      colours[3 * i + 1] = c[1];
+      colours[3 * i + 2] = c[2];
+    }
+    const geo = new THREE.BufferGeometry();
+    geo.setAttribute('position', new THREE.BufferAttribute(cloud.positions, 3));
+    geo.setAttribute('color', new THREE.BufferAttribute(colours, 3));
+    const mat = new THREE.PointsMaterial({ size: 0.05, vertexColors: true, sizeAttenuation: true });
+    this.groups.diff.add(new THREE.Points(geo, mat));
+    this.requestRender();
+  }
+
+  /**
+   * Change regions: [{key, label, kind, center [x,y,z], size [sx,sy,sz], yaw (rad)}].
+   * Each becomes an outlined, faintly filled box the pointer can pick.
+   */
+  setRegions(regions) {
+    View3D.clear(this.groups.boxes);
+    this.regions = regions;
+    this.pickables = [];
+    for (const r of regions) {
+      const colour = new THREE.Color(kindColour(r.kind));
+      const geo = new THREE.BoxGeometry(...r.size.map((s) => Math.max(s, 0.05)));
+      const fill = new THREE.Mesh(geo, new THREE.MeshBasicMaterial({
+        color: colour, transparent: true, opacity: 0.18, depthWrite: false,
+      }));
+      const edges = new THREE.LineSegments(new THREE.EdgesGeometry(geo),
+        new THREE.LineBasicMaterial({ color: colour }));
+      const box = new THREE.Group();
+      box.add(fill, edges);
+      box.position.set(...r.center);
+      box.rotation.z = r.yaw || 0;
+      fill.userData.region = r;
+      this.pickables.push(fill);
+      this.groups.boxes.add(box);
+    }
+    this.requestRender();
+  }
+
+  /** Robot poses [{x, y, yaw, kind: 'reference'|'patrol'}] as arrows on the floor. */
+  setPoses(poses) {
+    View3D.clear(this.groups.poses);
+    for (const p of poses) {
+      const dir = new THREE.Vector3(Math.cos(p.yaw || 0), Math.sin(p.yaw || 0), 0);
+      const colour = p.kind === 'patrol' ? 0xfacc15 : 0x3b82f6;
+      this.groups.poses.add(new THREE.ArrowHelper(dir, new THREE.Vector3(p.x, p.y, 0.05), 0.5, colour, 0.18, 0.12));
+    }
+    this.requestRender();
+  }
+
+  setVisible(name, visible) {
+    this.groups[name].visible = visible;
+    this.requestRender();
+  }
+
+  /** Puts the camera where it sees `center` from above and behind; default: the model. */
+  frame(center, radius) {
+    let c = center;
+    let r = radius;
+    if (!c) {
+      const b = this.modelBounds || new THREE.Box3(new THREE.Vector3(-5, -5, 0), new THREE.Vector3(5, 5, 2));
+      c = b.getCenter(new THREE.Vector3()).toArray();
+      r = b.getSize(new THREE.Vector3()).length() / 2;
+    }
+    this.controls.target.set(...c);
+    this.camera.position.set(c[0] - r * 0.6, c[1] - r * 0.9, c[2] + r * 0.9);
+    this.controls.update();
+    this.requestRender();
+  }
+
+  /** Frames one region and returns it. */
+  focus(key) {
+    const r = this.regions.find((x) => x.key === key);
+    if (r) this.frame(r.center, Math.max(1.5, Math.max(...r.size) * 3));
+    return r;
+  }
+
+  pick(clientX, clientY) {
+    const rect = this.renderer.domElement.getBoundingClientRect();
+    const ndc = new THREE.Vector2(((clientX - rect.left) / rect.width) * 2 - 1,
+      -((clientY - rect.top) / rect.height) * 2 + 1);
+    const ray = new THREE.Raycaster();
+    ray.setFromCamera(ndc, this.camera);
+    const hits = ray.intersectObjects(this.pickables, false);
+    return hits.length ? hits[0].object.userData.region : null;
+  }
+
+  /** Where a region's box centre is on screen, in client pixels (tests click there). */
+  screenPosition(key) {
+    const r = this.regions.find((x) => x.key === key);
+    if (!r) return null;
+    const v = new THREE.Vector3(...r.center).project(this.camera);
+    const rect = this.renderer.domElement.getBoundingClientRect();
+    return { x: rect.left + ((v.x + 1) / 2) * rect.width, y: rect.top + ((1 - v.y) / 2) * rect.height };
+  }
+}
