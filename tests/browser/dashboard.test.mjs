@@ -70,7 +70,8 @@ test('a wrong token is refused with a clear message', async () => {
 test('the status bar is live and a new alarm appears without a reload, highlighted', async () => {
   const { page, context, errors } = await openPage(browser, ui(), { token: tokens.operator });
   await waitForText(page, '#st-stream', /live/);
-  await waitForText(page, '#st-daemon', /running|up/);
+  await waitForText(page, '#st-daemon', /daemon: ready/);
+  assert.equal(await page.getAttribute('#st-daemon', 'data-state'), 'ok');
   const before = await page.locator('#alarm-list li').count();
   const id = daemon.raiseAlarm(1.0);
   await page.waitForSelector(`#alarm-list li.fresh[data-alarm-id="${id}"]`, { timeout: 5000 });
@@ -184,12 +185,12 @@ test('tablet width and keyboard only: open an alarm and acknowledge it', async (
   assert.equal(await page.evaluate(() => document.activeElement.id), 'ack-button');
   await page.keyboard.press('Enter');
   await waitForText(page, '#ack-message', /acknowledged by alice/);
+  const boxes = await page.$$eval('.evidence-box', (els) => els.map((e) => e.getBoundingClientRect().width));
+  assert.ok(boxes.every((w) => w > 100), `evidence boxes keep their size: ${boxes}`);
   // The tabs move with the arrow keys.
   await page.focus('#tab-alarms');
   await page.keyboard.press('ArrowRight');
   assert.equal(await page.getAttribute('#tab-3d', 'aria-selected'), 'true');
-  const boxes = await page.$$eval('.evidence-box', (els) => els.map((e) => e.getBoundingClientRect().width));
-  assert.ok(boxes.every((w) => w > 100));
   assert.deepEqual(unexpected(errors, REFUSED), []);
   await context.close();
 });

@@ -21,7 +21,8 @@ export class StatusBar {
 
   /** GET /api/v1/status as it is. */
   applySnapshot(s) {
-    this.setDaemon(s.state === 'running' || !s.state ? 'ok' : 'warn', s.state || 'up');
+    // starting | ready | stopping (daemon/service/operations)
+    this.setDaemon(s.state === 'ready' || !s.state ? 'ok' : 'warn', s.state || 'up');
     const devices = $('st-devices');
     devices.replaceChildren();
     const list = Array.isArray(s.hardware?.devices) ? s.hardware.devices : [];
