@@ -54,7 +54,10 @@ export class ControlView {
   }
 
   job(accepted, what) {
-    this.jobs.unshift({ id: accepted.job_id, what, state: 'queued', progress: 0 });
+    // Its job.queued event may have come first.
+    const seen = this.jobs.find((j) => j.id === accepted.job_id);
+    if (seen) seen.what = what;
+    else this.jobs.unshift({ id: accepted.job_id, what, state: 'queued', progress: 0 });
     this.renderJobs();
     return `${what}: job #${accepted.job_id} queued`;
   }
@@ -151,7 +154,8 @@ export class ControlView {
     j.error = d.error;
     this.jobs = this.jobs.slice(0, 30);
     this.renderJobs();
-    if (e.type === 'job.finished' && /build/.test(d.kind || '')) this.refreshModels();
+    // model.scan / model.build / model.teach change a model's scans or status.
+    if (e.type === 'job.finished' && /^model\./.test(d.kind || '')) this.refreshModels().catch(() => {});
   }
 
   renderJobs() {

@@ -89,7 +89,7 @@ function onEvent(e) {
   alarms.applyEvent(e);
   control.applyEvent(e);
   if (e.type === 'alarm.raised' || e.type === 'detection.finished' ||
-      (e.type === 'job.finished' && /build|finish|run/.test(e.data?.kind || ''))) {
+      (e.type === 'job.finished' && /^(model|patrol)\./.test(e.data?.kind || ''))) {
     sceneDirty();
   }
 }
