@@ -22,9 +22,11 @@ set(env
   BROWSER_FIXTURE=$<TARGET_FILE:browser_fixture> PATROL_WEB_DIR=${PATROL_WEB_DIR}
   PATROL_NPM_DIR=${PATROL_NPM_DIR} PATROL_SOURCE_DIR=${PROJECT_SOURCE_DIR}
   PATROL_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts)
+# browser_tour teaches and patrols five stops each in simulation: minutes on 2 cores.
 foreach(suite dashboard tour)
   add_test(NAME browser_${suite}
     COMMAND ${PATROL_NODE} --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/${suite}.test.mjs)
-  set_tests_properties(browser_${suite} PROPERTIES ENVIRONMENT "${env}" SKIP_RETURN_CODE 77
-    TIMEOUT 280 RUN_SERIAL TRUE)
+  set_tests_properties(browser_${suite} PROPERTIES ENVIRONMENT "${env}" SKIP_RETURN_CODE 77)
 endforeach()
+set_tests_properties(browser_dashboard PROPERTIES TIMEOUT 240)
+set_tests_properties(browser_tour PROPERTIES TIMEOUT 900)

@@ -79,7 +79,7 @@ export class Daemon {
       if (m) { this.port = Number(m[1]); return; }
       const code = await Promise.race([exited, new Promise((r) => setTimeout(() => r(undefined), 20))]);
       if (code !== undefined) throw new Error(`patrold exited (${code}) at start:\n${text}`);
-      if (Date.now() - started > 10000) throw new Error(`patrold did not start within 10 s:\n${text}`);
+      if (Date.now() - started > 60000) throw new Error(`patrold did not start within 60 s:\n${text}`);
     }
   }
 

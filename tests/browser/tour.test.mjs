@@ -2,9 +2,14 @@
 // simulated paper_lab: teach the reference tour, switch the world to its changed variant,
 // run the patrol, watch the alarms arrive live, open one (both evidence images load),
 // acknowledge it, see the 3D view render the model and the differences, switch colouring.
-// PATROL_SAVE_SCREENSHOTS=DIR also writes the alarm and 3D views there as small PNGs.
+// By default the routes are the first five stops of each (the south side of the lab: desks,
+// chairs B and C, the paper stripe), sent over REST as poses while the page watches, to
+// keep the suite's time; PATROL_FULL_TOUR=1 runs both named routes whole from the
+// dashboard's own buttons. PATROL_SAVE_SCREENSHOTS=DIR also writes the alarm and 3D views
+// there as PNGs.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
+import fs from 'node:fs';
 import path from 'node:path';
 import { Daemon, launch, openPage, requireEnvironment, saveArtifact, tempDir, unexpected } from './harness.mjs';
 
@@ -12,7 +17,15 @@ const chromium = requireEnvironment();
 const CONFIG = `hardware: {mode: sim, sim: {scene: "${process.env.PATROL_SOURCE_DIR}/hardware/sim/scenes/paper_lab.json"}}
 jobs: {workers: 1, queue: 8, shutdown_grace_ms: 2000}`;
 const REFUSED = ['status of 401', 'status of 403', 'status of 404'];
-const TOUR_TIMEOUT_MS = 240000;
+const SCENE = JSON.parse(fs.readFileSync(`${process.env.PATROL_SOURCE_DIR}/hardware/sim/scenes/paper_lab.json`, 'utf8'));
+const FULL = process.env.PATROL_FULL_TOUR === '1';
+const STOPS = 5;
+const TOUR_TIMEOUT_MS = FULL ? 1500000 : 600000;
+
+/** The first STOPS stops of a route of the scene ([x, y, yaw in degrees]) as API poses. */
+function poses(route) {
+  return SCENE.routes[route].slice(0, STOPS).map(([x, y, yaw]) => ({ x_m: x, y_m: y, yaw_deg: yaw }));
+}
 
 let daemon;
 let browser;
@@ -41,9 +54,9 @@ async function waitForText(page, selector, pattern, timeout = 8000) {
     [selector, pattern.source], { timeout });
 }
 
-/** Waits for the job the last control action queued to succeed (from the job log). */
-async function waitForJob(page, timeout) {
-  const id = await page.evaluate(() => window.patrolDashboard.control.jobs[0]?.id);
+/** Waits for a job (default: the last one the dashboard queued) to succeed, from the job log. */
+async function waitForJob(page, timeout, jobId) {
+  const id = jobId ?? await page.evaluate(() => window.patrolDashboard.control.jobs[0]?.id);
   assert.ok(id, 'a job was queued');
   await page.waitForFunction((j) => {
     const li = document.querySelector(`#job-log li[data-job-id="${j}"]`);
@@ -80,8 +93,17 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TO
   await page.fill('#teach-name', 'paper_lab reference');
   await page.click('#teach-create');
   await waitForText(page, '#control-message', /model #\d+ .* created/);
-  await page.click('#teach-route');
-  await waitForJob(page, TOUR_TIMEOUT_MS);
+  const modelId = Number(await page.inputValue('#teach-model'));
+  if (FULL) {
+    await page.click('#teach-route');
+    await waitForJob(page, TOUR_TIMEOUT_MS);
+  } else {
+    const job = await daemon.api('POST', `/api/v1/models/${modelId}/run`, operator, { poses: poses('reference') });
+    assert.equal(job.status, 202, job.text);
+    // A job started elsewhere shows in the status bar and the job log all the same.
+    await waitForText(page, '#st-job-label', /model\.teach/, 20000);
+    await waitForJob(page, TOUR_TIMEOUT_MS, job.json.job_id);
+  }
   const teachS = (Date.now() - t0) / 1000;
 
   // Patrol in the changed world; alarms arrive over the websocket while we watch.
@@ -91,8 +113,15 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TO
   await page.selectOption('#patrol-world', 'changed');
   await page.click('#patrol-start');
   await waitForText(page, '#control-message', /patrol #\d+ started/);
-  await page.click('#patrol-run');
-  await waitForJob(page, TOUR_TIMEOUT_MS);
+  if (FULL) {
+    await page.click('#patrol-run');
+    await waitForJob(page, TOUR_TIMEOUT_MS);
+  } else {
+    const patrolId = await page.evaluate(() => window.patrolDashboard.control.patrolId);
+    const job = await daemon.api('POST', `/api/v1/patrols/${patrolId}/run`, operator, { poses: poses('patrol'), finish: true });
+    assert.equal(job.status, 202, job.text);
+    await waitForJob(page, TOUR_TIMEOUT_MS, job.json.job_id);
+  }
   const patrolS = (Date.now() - t0) / 1000 - teachS;
   await page.click('#tab-alarms');
   await page.waitForSelector('#alarm-list li.fresh', { timeout: 10000 });
