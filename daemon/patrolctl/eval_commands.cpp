@@ -250,9 +250,10 @@ int eval_scene(const std::vector<std::string>& args) {
   const RankingScores spatial = rank_scores(points.spatial_scores, points.spatial_positive);
   const RankingScores colour = rank_scores(points.colour_scores, points.colour_positive);
   double seconds_per_scan = 0.0;
-  for (const nlohmann::json& s : run.registration_scans)
+  for (const nlohmann::json& s : run.registration_scans) {
     seconds_per_scan +=
         s["seconds"]["features"].get<double>() + s["seconds"]["register"].get<double>();
+  }
   seconds_per_scan /= std::max<double>(1.0, static_cast<double>(run.registration_scans.size()));
   const nlohmann::json reg_summary =
       registration_summary_json(run.registration_scans, seconds_per_scan, estimator);
