@@ -17,13 +17,18 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <memory>
+#include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
+#include <thread>
+#include <tuple>
 #include <vector>
 
 #include "core/scan/colourise.hpp"
@@ -167,9 +172,32 @@ int main(int argc, char** argv) {
   wo.seed = seed;
   emulators::WorldLaserView view(world, wo);
   view.set_robot_pose(T_world_robot);
-  view.set_pantilt([&](const emulators::LmsScanRequest&) {
-    return emulators::PanTiltAngles{ptu.position_steps(ptu::Axis::kPan) * pan_deg_per_step,
-                                    ptu.position_steps(ptu::Axis::kTilt) * tilt_deg_per_step};
+  // The LMS emulator builds a 0.25 deg scan after its 4th revolution and dates it at
+  // their middle (LmsScanRequest::time), 20 ms before: the pan-tilt at that time comes
+  // from a 1 ms history of the PTU emulator's position, not from its position now.
+  std::mutex history_mutex;
+  std::deque<std::tuple<emulators::Clock::time_point, double, double>> history;
+  std::atomic<bool> sampling{true};
+  std::thread sampler([&] {
+    while (sampling) {
+      const auto now = emulators::Clock::now();
+      const double p = ptu.position_steps(ptu::Axis::kPan) * pan_deg_per_step;
+      const double t = ptu.position_steps(ptu::Axis::kTilt) * tilt_deg_per_step;
+      {
+        const std::lock_guard lock(history_mutex);
+        history.emplace_back(now, p, t);
+        while (history.size() > 2000) history.pop_front();
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  });
+  view.set_pantilt([&](const emulators::LmsScanRequest& r) {
+    const std::lock_guard lock(history_mutex);
+    if (history.empty()) return emulators::PanTiltAngles{};
+    auto it = std::lower_bound(history.begin(), history.end(), r.time,
+                               [](const auto& h, const auto& t) { return std::get<0>(h) < t; });
+    if (it == history.end()) --it;
+    return emulators::PanTiltAngles{std::get<1>(*it), std::get<2>(*it)};
   });
   emulators::LmsEmulatorOptions lo;
   lo.ranges = view.source();
@@ -206,6 +234,9 @@ int main(int argc, char** argv) {
   t0 = std::chrono::steady_clock::now();
   const RawScan drv_raw = acquire_stop({laser, pantilt, camera, odometry, clock}, params);
   const double drv_s = since(t0);
+  laser.close();
+  sampling = false;
+  sampler.join();
   fs::remove_all(dir);
   const ColouriseResult drv_scan = colourise_scan(drv_raw, rig_params.mounting);
 
