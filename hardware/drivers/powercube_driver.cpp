@@ -100,17 +100,10 @@ void PowerCubeDriver::require_connected(const char* what) {
 
 bool PowerCubeDriver::ensure_connected() {
   if (link_state_.connected()) {
-    // A closed port reads as a hang-up once the bytes before it are read (stray bytes
-    // answer nothing and are dropped); the modules only talk when asked.
-    std::vector<std::uint8_t> bytes;
-    for (int i = 0; i < 8; ++i) {
-      bytes.clear();
-      const SerialLink::ReadStatus status = link_.read(bytes, 0.0);
-      if (status == SerialLink::ReadStatus::kHangUp) {
-        drop_connection("unit went away (hang-up on " + config_.device + ")");
-        return false;
-      }
-      if (status != SerialLink::ReadStatus::kData) break;
+    std::vector<std::uint8_t> bytes;  // stray bytes answer nothing: dropped
+    if (link_.drain(bytes) == SerialLink::ReadStatus::kHangUp) {
+      drop_connection("unit went away (hang-up on " + config_.device + ")");
+      return false;
     }
     return true;
   }

@@ -134,21 +134,14 @@ void PtuDriver::require_connected(const char* what) {
 
 bool PtuDriver::ensure_connected() {
   if (link_state_.connected()) {
-    // Idle: a closed port reads as a hang-up once the bytes that came before it are read;
-    // those (a late limit hit) are kept for the next command. The unit only talks when
-    // asked, so a few reads drain it.
+    // Idle: bytes that came meanwhile (a late limit hit) are kept for the next command.
     std::vector<std::uint8_t> bytes;
-    for (int i = 0; i < 8; ++i) {
-      bytes.clear();
-      const SerialLink::ReadStatus status = link_.read(bytes, 0.0);
-      if (status == SerialLink::ReadStatus::kHangUp) {
-        drop_connection("unit went away (hang-up on " + config_.device + ")");
-        return false;
-      }
-      if (status != SerialLink::ReadStatus::kData) break;
-      parser_.feed(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()),
-                   pending_);
+    if (link_.drain(bytes) == SerialLink::ReadStatus::kHangUp) {
+      drop_connection("unit went away (hang-up on " + config_.device + ")");
+      return false;
     }
+    parser_.feed(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()),
+                 pending_);
     return true;
   }
   return link_state_.ensure(clock_, [this] { connect(); });

@@ -134,6 +134,17 @@ SerialLink::ReadStatus SerialLink::read(std::vector<std::uint8_t>& out, double t
                                                                      : ReadStatus::kTimeout;
 }
 
+SerialLink::ReadStatus SerialLink::drain(std::vector<std::uint8_t>& out) {
+  ReadStatus last = ReadStatus::kTimeout;
+  for (int i = 0; i < 8; ++i) {
+    const ReadStatus status = read(out, 0.0);
+    if (status == ReadStatus::kHangUp) return status;
+    if (status != ReadStatus::kData) break;
+    last = status;
+  }
+  return last;
+}
+
 void SerialLink::discard_input() {
   if (!is_open()) return;
   try {

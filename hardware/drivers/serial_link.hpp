@@ -46,6 +46,11 @@ class SerialLink {
   enum class ReadStatus { kData, kTimeout, kHangUp };
   /// Waits up to `timeout_s` for input and appends what is there to `out`.
   ReadStatus read(std::vector<std::uint8_t>& out, double timeout_s);
+  /// Takes what input is there without waiting (appended to `out`): kHangUp when the
+  /// port has hung up, which a closed pty or unplugged adapter shows only once the
+  /// bytes before it are read; kData or kTimeout otherwise. For devices that talk only
+  /// when asked (at most a few reads).
+  ReadStatus drain(std::vector<std::uint8_t>& out);
   /// Drops input the kernel holds (stale replies before a fresh start).
   void discard_input();
 
