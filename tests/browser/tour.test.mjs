@@ -33,8 +33,8 @@ let operator;
 
 before(async () => {
   daemon = new Daemon(tempDir('tour'), CONFIG);
-  operator = daemon.token('operator', 'alice');
   await daemon.start();
+  operator = daemon.token('operator', 'alice');
   const models = await daemon.api('GET', '/api/v1/models', operator);
   if (models.status === 404) {
     console.log('SKIP: this patrold has no teach/patrol routes (GET /api/v1/models is 404)');
@@ -64,22 +64,6 @@ async function waitForJob(page, timeout, jobId) {
   }, id, { timeout });
   const state = await page.getAttribute(`#job-log li[data-job-id="${id}"]`, 'data-state');
   assert.equal(state, 'succeeded', await page.textContent(`#job-log li[data-job-id="${id}"]`));
-}
-
-/** Share of pixels in the centre third of a PNG that differ from the background. */
-async function centreCoverage(page, png) {
-  return page.evaluate(async (b64) => {
-    const img = await createImageBitmap(await (await fetch(`data:image/png;base64,${b64}`)).blob());
-    const c = new OffscreenCanvas(img.width, img.height);
-    const ctx = c.getContext('2d');
-    ctx.drawImage(img, 0, 0);
-    const x0 = Math.floor(img.width / 3);
-    const y0 = Math.floor(img.height / 3);
-    const d = ctx.getImageData(x0, y0, Math.floor(img.width / 3), Math.floor(img.height / 3)).data;
-    let lit = 0;
-    for (let i = 0; i < d.length; i += 4) if (d[i] + d[i + 1] + d[i + 2] > 60) lit++;
-    return lit / (d.length / 4);
-  }, png.toString('base64'));
 }
 
 test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TOUR_TIMEOUT_MS + 60000 }, async () => {
@@ -151,7 +135,7 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TO
   await page.waitForTimeout(300);
   const canvas = page.locator('#v3-canvas canvas');
   const spatial = await canvas.screenshot();
-  const coverage = await centreCoverage(page, spatial);
+  const coverage = await page.evaluate(() => window.patrolDashboard.view3d.centreCoverage());
   console.log(`3D centre coverage: ${(coverage * 100).toFixed(1)} % of pixels lit`);
   assert.ok(coverage > 0.05, `the centre of the 3D view is not blank (${coverage})`);
   const stats = await page.evaluate(() => ({
@@ -176,7 +160,12 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TO
   // The plan view draws too.
   await page.click('#tab-plan');
   await page.waitForTimeout(200);
-  assert.ok(await centreCoverage(page, await page.locator('#plan').screenshot()) > 0.01);
+  const planCoverage = await page.evaluate(async () => {
+    const { litShare } = await import('./js/view3d.js');
+    const c = document.getElementById('plan');
+    return litShare(c.getContext('2d'), c.width, c.height);
+  });
+  assert.ok(planCoverage > 0.01, `the plan draws the model (${planCoverage})`);
 
   assert.deepEqual(unexpected(errors, REFUSED), []);
   await context.close();

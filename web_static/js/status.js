@@ -74,7 +74,8 @@ export class StatusBar {
       }
       this.renderPatrol();
     } else if (e.type === 'detection.finished') {
-      if (this.patrol && (d.patrol_id === undefined || d.patrol_id === this.patrol.id)) this.patrol.poses += 1;
+      // A stop's detection has its scan; the patrol's fused regions (at finish) have none.
+      if (this.patrol && d.scan_id && (d.patrol_id === undefined || d.patrol_id === this.patrol.id)) this.patrol.poses += 1;
       this.renderPatrol();
     } else if (e.type === 'alarm.raised' && this.openAlarms !== null) {
       this.setOpenAlarms(this.openAlarms + 1);

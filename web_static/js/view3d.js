@@ -238,6 +238,19 @@ export class View3D {
     return hits.length ? hits[0].object.userData.region : null;
   }
 
+  /**
+   * Share of the pixels in the centre third of the view that are not background (a
+   * check that something is drawn, for tests and for a "nothing to show" hint).
+   */
+  centreCoverage() {
+    this.render();  // drawn in this task, so the drawing buffer is still there to copy
+    const src = this.renderer.domElement;
+    const c = new OffscreenCanvas(src.width, src.height);
+    const ctx = c.getContext('2d');
+    ctx.drawImage(src, 0, 0);
+    return litShare(ctx, src.width, src.height);
+  }
+
   /** Where a region's box centre is on screen, in client pixels (tests click there). */
   screenPosition(key) {
     const r = this.regions.find((x) => x.key === key);
@@ -246,4 +259,13 @@ export class View3D {
     const rect = this.renderer.domElement.getBoundingClientRect();
     return { x: rect.left + ((v.x + 1) / 2) * rect.width, y: rect.top + ((1 - v.y) / 2) * rect.height };
   }
+}
+
+/** Share of the centre third's pixels brighter than the background (sum of RGB > 60). */
+export function litShare(ctx, width, height) {
+  const d = ctx.getImageData(Math.floor(width / 3), Math.floor(height / 3),
+    Math.max(1, Math.floor(width / 3)), Math.max(1, Math.floor(height / 3))).data;
+  let lit = 0;
+  for (let i = 0; i < d.length; i += 4) if (d[i] + d[i + 1] + d[i + 2] > 60) lit++;
+  return lit / (d.length / 4);
 }
