@@ -197,6 +197,7 @@ $('v3-colour').addEventListener('change', () => {
   view3d?.setColouring(mode);
 });
 $('v3-show-model').addEventListener('change', (e) => view3d?.setVisible('model', e.target.checked));
+$('v3-cut').addEventListener('change', (e) => view3d?.setCeilingCut(e.target.checked));
 $('v3-show-diff').addEventListener('change', (e) => view3d?.setVisible('diff', e.target.checked));
 $('v3-reset').addEventListener('click', () => view3d?.frame());
 $('v3-model').addEventListener('change', () => {

@@ -6,12 +6,16 @@ import * as THREE from '../vendor/three/three.module.js';
 import { OrbitControls } from '../vendor/three/OrbitControls.js';
 import { ramp, kindColour } from './colormap.js';
 
+/** Height above which the model is cut away when looking from above, metres (map frame). */
+export const CEILING_CUT_M = 2.0;
+
 export class View3D {
   /** @param host element the canvas goes into; onPick(region) when a box is clicked */
   constructor(host, onPick) {
     this.host = host;
     this.onPick = onPick;
     this.colouring = 'spatial';
+    this.cut = true;
     this.regions = [];
     this.pickables = [];
     this.frameTimes = [];
@@ -29,6 +33,9 @@ export class View3D {
     }
     this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
     this.renderer.setClearColor(0x05080b);
+    this.renderer.localClippingEnabled = true;
+    // The model's points above this height (the ceiling) hide the floor from above.
+    this.ceiling = new THREE.Plane(new THREE.Vector3(0, 0, -1), CEILING_CUT_M);
     this.host.appendChild(this.renderer.domElement);
     this.scene = new THREE.Scene();
     this.camera = new THREE.PerspectiveCamera(55, 1, 0.05, 500);
@@ -126,7 +133,9 @@ export class View3D {
     geo.setAttribute('color', new THREE.BufferAttribute(cloud.colours, 3));
     geo.computeBoundingBox();
     this.modelBounds = geo.boundingBox;
-    const mat = new THREE.PointsMaterial({ size: 0.04, vertexColors: true, sizeAttenuation: true });
+    const mat = new THREE.PointsMaterial({
+      size: 0.04, vertexColors: true, sizeAttenuation: true, clippingPlanes: this.cut ? [this.ceiling] : [],
+    });
     this.groups.model.add(new THREE.Points(geo, mat));
     this.requestRender();
   }
@@ -175,7 +184,7 @@ export class View3D {
       const colour = new THREE.Color(kindColour(r.kind));
       const geo = new THREE.BoxGeometry(...r.size.map((s) => Math.max(s, 0.05)));
       const fill = new THREE.Mesh(geo, new THREE.MeshBasicMaterial({
-        color: colour, transparent: true, opacity: 0.18, depthWrite: false,
+        color: colour, transparent: true, opacity: 0.08, depthWrite: false,
       }));
       const edges = new THREE.LineSegments(new THREE.EdgesGeometry(geo),
         new THREE.LineBasicMaterial({ color: colour }));
@@ -197,6 +206,16 @@ export class View3D {
       const dir = new THREE.Vector3(Math.cos(p.yaw || 0), Math.sin(p.yaw || 0), 0);
       const colour = p.kind === 'patrol' ? 0xfacc15 : 0x3b82f6;
       this.groups.poses.add(new THREE.ArrowHelper(dir, new THREE.Vector3(p.x, p.y, 0.05), 0.5, colour, 0.18, 0.12));
+    }
+    this.requestRender();
+  }
+
+  /** Cuts the model's points above CEILING_CUT_M (on by default) or shows them all. */
+  setCeilingCut(on) {
+    this.cut = on;
+    for (const p of this.groups.model.children) {
+      p.material.clippingPlanes = on ? [this.ceiling] : [];
+      p.material.needsUpdate = true;
     }
     this.requestRender();
   }
