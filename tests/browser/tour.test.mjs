@@ -145,7 +145,8 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TO
   }));
   const frame = await page.evaluate(() => window.patrolDashboard.view3d.measure(60));
   console.log(`3D: ${stats.points} model points, ${stats.diff} difference points, ${stats.regions} regions; ` +
-    `frame ${frame.mean_ms.toFixed(1)} ms mean, ${frame.p95_ms.toFixed(1)} ms p95 (software GL)`);
+    `render ${frame.mean_ms.toFixed(1)} ms mean, ${frame.p95_ms.toFixed(1)} ms p95, ` +
+    `${frame.wall_ms.toFixed(0)} ms per displayed frame (software GL)`);
   assert.ok(stats.regions >= 1);
   saveArtifact('3d-spatial.png', spatial);
   if (dir) await page.screenshot({ path: path.join(dir, 'dashboard-3d.png') });

@@ -100,9 +100,13 @@ export class View3D {
     if (this.frameTimes.length > 120) this.frameTimes.shift();
   }
 
-  /** Renders `frames` frames back to back, orbiting a little; mean and max ms per frame. */
+  /**
+   * Renders `frames` frames, one per animation frame, orbiting a little: the render call
+   * (to gl.finish) mean and p95 in ms, and the wall time per frame (what the eye sees).
+   */
   async measure(frames = 60) {
     const times = [];
+    const start = performance.now();
     for (let i = 0; i < frames; i++) {
       await new Promise((r) => requestAnimationFrame(r));
       this.controls.rotateLeft(0.01);
@@ -113,7 +117,8 @@ export class View3D {
       times.push(performance.now() - t0);
     }
     times.sort((a, b) => a - b);
-    return { frames, mean_ms: times.reduce((s, t) => s + t, 0) / frames, p95_ms: times[Math.floor(frames * 0.95)] };
+    const wallMs = (performance.now() - start) / frames;
+    return { frames, mean_ms: times.reduce((s, t) => s + t, 0) / frames, p95_ms: times[Math.floor(frames * 0.95)], wall_ms: wallMs };
   }
 
   static clear(group) {
