@@ -26,7 +26,8 @@ export class View3D {
   /** Creates the WebGL context; false (and `error`) when the browser has no WebGL. */
   init() {
     try {
-      this.renderer = new THREE.WebGLRenderer({ antialias: true });
+      // No MSAA: it made each frame 2.6x slower in software GL (Chromium's SwiftShader).
+      this.renderer = new THREE.WebGLRenderer({ antialias: false });
     } catch (e) {
       this.error = `WebGL is not available in this browser (${e.message})`;
       return false;
