@@ -6,12 +6,16 @@ import * as THREE from '../vendor/three/three.module.js';
 import { OrbitControls } from '../vendor/three/OrbitControls.js';
 import { ramp, kindColour } from './colormap.js';
 
+/** Height above which the model is cut away when looking from above, metres (map frame). */
+export const CEILING_CUT_M = 2.0;
+
 export class View3D {
   /** @param host element the canvas goes into; onPick(region) when a box is clicked */
   constructor(host, onPick) {
     this.host = host;
     this.onPick = onPick;
     this.colouring = 'spatial';
+    this.cut = true;
     this.regions = [];
     this.pickables = [];
     this.frameTimes = [];
@@ -22,13 +26,17 @@ export class View3D {
   /** Creates the WebGL context; false (and `error`) when the browser has no WebGL. */
   init() {
     try {
-      this.renderer = new THREE.WebGLRenderer({ antialias: true });
+      // No MSAA: it made each frame 2.6x slower in software GL (Chromium's SwiftShader).
+      this.renderer = new THREE.WebGLRenderer({ antialias: false });
     } catch (e) {
       this.error = `WebGL is not available in this browser (${e.message})`;
       return false;
     }
     this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
     this.renderer.setClearColor(0x05080b);
+    this.renderer.localClippingEnabled = true;
+    // The model's points above this height (the ceiling) hide the floor from above.
+    this.ceiling = new THREE.Plane(new THREE.Vector3(0, 0, -1), CEILING_CUT_M);
     this.host.appendChild(this.renderer.domElement);
     this.scene = new THREE.Scene();
     this.camera = new THREE.PerspectiveCamera(55, 1, 0.05, 500);
@@ -93,9 +101,13 @@ export class View3D {
     if (this.frameTimes.length > 120) this.frameTimes.shift();
   }
 
-  /** Renders `frames` frames back to back, orbiting a little; mean and max ms per frame. */
+  /**
+   * Renders `frames` frames, one per animation frame, orbiting a little: the render call
+   * (to gl.finish) mean and p95 in ms, and the wall time per frame (what the eye sees).
+   */
   async measure(frames = 60) {
     const times = [];
+    const start = performance.now();
     for (let i = 0; i < frames; i++) {
       await new Promise((r) => requestAnimationFrame(r));
       this.controls.rotateLeft(0.01);
@@ -106,7 +118,8 @@ export class View3D {
       times.push(performance.now() - t0);
     }
     times.sort((a, b) => a - b);
-    return { frames, mean_ms: times.reduce((s, t) => s + t, 0) / frames, p95_ms: times[Math.floor(frames * 0.95)] };
+    const wallMs = (performance.now() - start) / frames;
+    return { frames, mean_ms: times.reduce((s, t) => s + t, 0) / frames, p95_ms: times[Math.floor(frames * 0.95)], wall_ms: wallMs };
   }
 
   static clear(group) {
@@ -126,7 +139,9 @@ export class View3D {
     geo.setAttribute('color', new THREE.BufferAttribute(cloud.colours, 3));
     geo.computeBoundingBox();
     this.modelBounds = geo.boundingBox;
-    const mat = new THREE.PointsMaterial({ size: 0.04, vertexColors: true, sizeAttenuation: true });
+    const mat = new THREE.PointsMaterial({
+      size: 0.04, vertexColors: true, sizeAttenuation: true, clippingPlanes: this.cut ? [this.ceiling] : [],
+    });
     this.groups.model.add(new THREE.Points(geo, mat));
     this.requestRender();
   }
@@ -175,7 +190,7 @@ export class View3D {
       const colour = new THREE.Color(kindColour(r.kind));
       const geo = new THREE.BoxGeometry(...r.size.map((s) => Math.max(s, 0.05)));
       const fill = new THREE.Mesh(geo, new THREE.MeshBasicMaterial({
-        color: colour, transparent: true, opacity: 0.18, depthWrite: false,
+        color: colour, transparent: true, opacity: 0.08, depthWrite: false,
       }));
       const edges = new THREE.LineSegments(new THREE.EdgesGeometry(geo),
         new THREE.LineBasicMaterial({ color: colour }));
@@ -197,6 +212,16 @@ export class View3D {
       const dir = new THREE.Vector3(Math.cos(p.yaw || 0), Math.sin(p.yaw || 0), 0);
       const colour = p.kind === 'patrol' ? 0xfacc15 : 0x3b82f6;
       this.groups.poses.add(new THREE.ArrowHelper(dir, new THREE.Vector3(p.x, p.y, 0.05), 0.5, colour, 0.18, 0.12));
+    }
+    this.requestRender();
+  }
+
+  /** Cuts the model's points above CEILING_CUT_M (on by default) or shows them all. */
+  setCeilingCut(on) {
+    this.cut = on;
+    for (const p of this.groups.model.children) {
+      p.material.clippingPlanes = on ? [this.ceiling] : [];
+      p.material.needsUpdate = true;
     }
     this.requestRender();
   }
@@ -238,6 +263,19 @@ export class View3D {
     return hits.length ? hits[0].object.userData.region : null;
   }
 
+  /**
+   * Share of the pixels in the centre third of the view that are not background (a
+   * check that something is drawn, for tests and for a "nothing to show" hint).
+   */
+  centreCoverage() {
+    this.render();  // drawn in this task, so the drawing buffer is still there to copy
+    const src = this.renderer.domElement;
+    const c = new OffscreenCanvas(src.width, src.height);
+    const ctx = c.getContext('2d');
+    ctx.drawImage(src, 0, 0);
+    return litShare(ctx, src.width, src.height);
+  }
+
   /** Where a region's box centre is on screen, in client pixels (tests click there). */
   screenPosition(key) {
     const r = this.regions.find((x) => x.key === key);
@@ -246,4 +284,13 @@ export class View3D {
     const rect = this.renderer.domElement.getBoundingClientRect();
     return { x: rect.left + ((v.x + 1) / 2) * rect.width, y: rect.top + ((1 - v.y) / 2) * rect.height };
   }
+}
+
+/** Share of the centre third's pixels brighter than the background (sum of RGB > 60). */
+export function litShare(ctx, width, height) {
+  const d = ctx.getImageData(Math.floor(width / 3), Math.floor(height / 3),
+    Math.max(1, Math.floor(width / 3)), Math.max(1, Math.floor(height / 3))).data;
+  let lit = 0;
+  for (let i = 0; i < d.length; i += 4) if (d[i] + d[i + 1] + d[i + 2] > 60) lit++;
+  return lit / (d.length / 4);
 }
