@@ -30,7 +30,7 @@ CREATE TABLE models (
 CREATE TABLE model_tiles (
   id INTEGER PRIMARY KEY,
   model_id INTEGER NOT NULL REFERENCES models(id) ON DELETE CASCADE,
-  kind TEXT NOT NULL CHECK (kind IN ('ndt', 'visibility', 'settings')),
+  kind TEXT NOT NULL CHECK (kind IN ('ndt', 'visibility')),
   bytes BLOB NOT NULL
 );
 CREATE INDEX model_tiles_by_model ON model_tiles(model_id, kind);
@@ -48,15 +48,15 @@ CREATE TABLE scans (
   raw BLOB NOT NULL
 );
 
--- The reference scans of a model: pose in the model frame, and the record registration
--- needs (Sec. III: what the model knows of the scan, its visual features, its kept cloud).
+-- The reference scans of a model: pose in the model frame and the visual features the
+-- similarity filter and registration need (Sec. III).
 CREATE TABLE model_scans (
   model_id INTEGER NOT NULL REFERENCES models(id) ON DELETE CASCADE,
   seq INTEGER NOT NULL,
   scan_id INTEGER REFERENCES scans(id) ON DELETE SET NULL,
   pose_json TEXT NOT NULL,
   sensor_origin_json TEXT NOT NULL,
-  record BLOB NOT NULL,
+  features BLOB NOT NULL,
   PRIMARY KEY (model_id, seq)
 );
 
@@ -169,8 +169,31 @@ CREATE TABLE audit_log (
 );
 )sql";
 
+// Version 2 keeps whole reference models: the model's settings as a tile of their own,
+// and per reference scan the record registration needs (info, features, kept cloud) in
+// place of the features alone. SQLite cannot alter a CHECK constraint, so model_tiles is
+// rebuilt (ids kept: the R*Tree refers to them). A model stored by version 1 keeps its NDT
+// and visibility, scores as before, and is reported not loadable for registration until
+// it is built again (ModelRepository::load_model says so).
+constexpr std::string_view kSchemaV2 = R"sql(
+CREATE TABLE model_tiles_v2 (
+  id INTEGER PRIMARY KEY,
+  model_id INTEGER NOT NULL REFERENCES models(id) ON DELETE CASCADE,
+  kind TEXT NOT NULL CHECK (kind IN ('ndt', 'visibility', 'settings')),
+  bytes BLOB NOT NULL
+);
+INSERT INTO model_tiles_v2(id, model_id, kind, bytes) SELECT id, model_id, kind, bytes
+  FROM model_tiles;
+DROP TABLE model_tiles;
+ALTER TABLE model_tiles_v2 RENAME TO model_tiles;
+CREATE INDEX model_tiles_by_model ON model_tiles(model_id, kind);
+
+ALTER TABLE model_scans RENAME COLUMN features TO record;
+)sql";
+
 constexpr std::array kMigrations{
     Migration{1, "initial schema", kSchemaV1},
+    Migration{2, "whole reference models (settings tile, reference scan records)", kSchemaV2},
 };
 
 int user_version(SQLite::Database& db) { return db.execAndGet("PRAGMA user_version").getInt(); }

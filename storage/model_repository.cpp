@@ -365,8 +365,8 @@ ReferenceModel ModelRepository::load_model(std::int64_t id) {
     db_.read([&](SQLite::Database& c) { require_model(c, id); });
     throw StorageError(StorageErrorKind::kNotFound,
                        "model " + std::to_string(id) +
-                           " has no reference scans for registration (not built, or stored "
-                           "as an NDT alone)");
+                           " has no reference scans for registration (not built, stored as an NDT "
+                           "alone, or stored by schema version 1: build it again)");
   }
   ColourNdt ndt = load_ndt(id);
   const std::vector<ReferenceScanRecord> records = reference_scans(id);

@@ -2,7 +2,7 @@ patrol_unit_test(test_lms200_telegram sick/lms200_telegram_test.cpp LIBS patrol_
 patrol_unit_test(test_lms200_reply sick/lms200_reply_test.cpp LIBS patrol_sick)
 patrol_unit_test(test_lms200_interlace sick/lms200_interlace_test.cpp LIBS patrol_sick)
 patrol_unit_test(test_ptu_protocol ptu/ptu_protocol_test.cpp LIBS patrol_ptu)
-patrol_unit_test(test_lms200_emulator emulators/lms200_emulator_test.cpp LIBS patrol_emulators)
+patrol_unit_test(test_lms200_emulator emulators/lms200_emulator_test.cpp SERIAL LIBS patrol_emulators)
 patrol_unit_test(test_ptu_emulator emulators/ptu_emulator_test.cpp LIBS patrol_emulators)
 patrol_unit_test(test_libserial_pty emulators/libserial_pty_test.cpp
   LIBS patrol_emulators PkgConfig::LIBSERIAL)
@@ -15,14 +15,14 @@ patrol_unit_test(test_stop_acquisition acquisition/stop_acquisition_test.cpp
 patrol_unit_test(test_sim_pan_tilt sim/devices/sim_pan_tilt_test.cpp LIBS patrol_sim_devices)
 patrol_unit_test(test_sim_rig sim/devices/sim_rig_test.cpp
   LIBS patrol_sim_devices nlohmann_json::nlohmann_json)
-patrol_unit_test(test_lms200_driver drivers/lms200_driver_test.cpp
+patrol_unit_test(test_lms200_driver drivers/lms200_driver_test.cpp SERIAL
   LIBS patrol_drivers patrol_emulators)
 patrol_unit_test(test_ptu_driver drivers/ptu_driver_test.cpp LIBS patrol_drivers patrol_emulators)
 patrol_unit_test(test_opencv_camera drivers/opencv_camera_test.cpp
   LIBS patrol_drivers opencv_imgcodecs)
 patrol_unit_test(test_world_ranges emulators/world_ranges_test.cpp
   LIBS patrol_emulators patrol_drivers patrol_sim_devices)
-patrol_unit_test(test_acquisition_on_emulators drivers/acquisition_on_emulators_test.cpp
+patrol_unit_test(test_acquisition_on_emulators drivers/acquisition_on_emulators_test.cpp SERIAL
   LIBS patrol_drivers patrol_emulators opencv_imgcodecs)
 patrol_unit_test(test_sim_paper_lab sim/paper_lab_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_device_health devices/device_health_test.cpp LIBS patrol_hardware)

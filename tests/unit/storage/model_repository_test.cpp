@@ -10,6 +10,7 @@
 
 #include "core/model/model_serialisation.hpp"
 #include "core/ndt/colour_ndt.hpp"
+#include "storage/migrations.hpp"
 #include "storage/scan_repository.hpp"
 #include "temp_dir.hpp"
 
@@ -331,6 +332,45 @@ TEST(ModelRepository, LoadingAModelThatCannotBeLoadedSaysWhy) {
             std::to_string(damaged.id) + " AND seq = 1");
   });
   EXPECT_EQ(kind_of(damaged.id), StorageErrorKind::kCorrupt);
+}
+
+// A model stored by schema version 1 (NDT tiles and features-only reference scans) comes
+// through the migration to version 2 with its NDT intact, and says it must be rebuilt for
+// registration rather than failing later.
+TEST(ModelRepository, AVersionOneModelSurvivesTheMigration) {
+  TempDir dir;
+  const NdtBuildResult built = build_colour_ndt(synthetic_room(20000, 5));
+  const std::vector<std::uint8_t> header = ColourNdt(built.model.params(), {}).serialise();
+  const std::vector<std::uint8_t> whole = built.model.serialise();
+  {
+    SQLite::Database raw((dir / "p.db").string(), SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE);
+    migrate(raw, 1);
+    raw.exec(
+        "INSERT INTO models(id, name, status, created_at, updated_at) VALUES (1, 'old', "
+        "'ready', 1, 1)");
+    for (const auto* bytes : {&header, &whole}) {
+      SQLite::Statement q(raw,
+                          "INSERT INTO model_tiles(model_id, kind, bytes) VALUES (1, 'ndt', ?)");
+      q.bind(1, bytes->data(), static_cast<int>(bytes->size()));
+      q.exec();
+    }
+    raw.exec("INSERT INTO model_tile_bounds VALUES (2, -100, 100, -100, 100, -100, 100)");
+    raw.exec(
+        "INSERT INTO model_scans(model_id, seq, pose_json, sensor_origin_json, features) "
+        "VALUES (1, 0, '{}', '[]', x'010203')");
+  }
+  Database db(dir / "p.db");
+  EXPECT_EQ(db.schema_version(), 2);
+  ModelRepository models(db);
+  EXPECT_EQ(models.load_ndt(1).serialise(), whole);  // the R*Tree still finds its tile
+  EXPECT_EQ(models.reference_scans(1).at(0).record, (std::vector<std::uint8_t>{1, 2, 3}));
+  try {
+    models.load_model(1);
+    FAIL() << "a version 1 model loaded for registration";
+  } catch (const StorageError& e) {
+    EXPECT_EQ(e.kind(), StorageErrorKind::kNotFound);
+  }
+  EXPECT_TRUE(db.integrity_problems().empty());
 }
 
 TEST(ScanRepository, RawScansRoundTrip) {
