@@ -39,7 +39,10 @@ inline bool in_key_range(const CellIndex& c) {
 /// The key of `c`; `c` must be in_key_range.
 inline std::uint64_t pack(const CellIndex& c) {
   assert(in_key_range(c));
-  const auto u = [](std::int32_t v) { return static_cast<std::uint64_t>(v + kCellLimit); };
+  // Widened before the offset (in range it cannot overflow 32 bits, but says so).
+  const auto u = [](std::int32_t v) {
+    return static_cast<std::uint64_t>(std::int64_t{v} + std::int64_t{kCellLimit});
+  };
   return (u(c.x) << (2 * kKeyBits)) | (u(c.y) << kKeyBits) | u(c.z);
 }
 
