@@ -182,8 +182,8 @@ NdtTaskRunner thread_runner(int threads) {
 
 // Args: points, cell (mm), split, colour, threads (0: all).
 void NdtBuild(benchmark::State& state) {
-  const auto n = static_cast<std::size_t>(state.range(0));
-  const PointCloud& cloud = room(n, 1);
+  const PointCloud& cloud = room(static_cast<std::size_t>(state.range(0)), 1);
+  const std::size_t n = cloud.size();
   const NdtParams p = params_of(state.range(1), state.range(2) != 0, state.range(3) != 0);
   const int threads = thread_count(state.range(4));
   const NdtTaskRunner run = thread_runner(threads);
@@ -205,9 +205,10 @@ void NdtBuild(benchmark::State& state) {
 // neighbours (0 own cell, 1 near corner, 2 all 26), threads (0: all). A second sampling
 // of the room against the model of the first.
 void NdtQuery(benchmark::State& state) {
-  const auto n = static_cast<std::size_t>(state.range(0));
-  const ColourNdt& m = model(n, state.range(1), state.range(2) != 0);
-  const PointCloud& cloud = room(n, 2);
+  const auto points = static_cast<std::size_t>(state.range(0));
+  const ColourNdt& m = model(points, state.range(1), state.range(2) != 0);
+  const PointCloud& cloud = room(points, 2);
+  const std::size_t n = cloud.size();  // the rounding of the raster: not exactly `points`
   NdtQueryParams q;
   q.neighbours = static_cast<NeighbourCandidates>(state.range(3));
   const int threads = thread_count(state.range(4));
@@ -260,8 +261,8 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr pcl_room(std::size_t n, std::uint32_t seed) 
 // Args: points, cell (mm). The plain build: mean, covariance, eigen-regularised inverse
 // per voxel, no kd-tree (searchable = false, the cheapest PCL offers).
 void PclBuild(benchmark::State& state) {
-  const auto n = static_cast<std::size_t>(state.range(0));
-  const auto cloud = pcl_room(n, 1);
+  const auto cloud = pcl_room(static_cast<std::size_t>(state.range(0)), 1);
+  const std::size_t n = cloud->size();
   const auto s = static_cast<float>(state.range(1)) / 1000.0F;
   for (auto _ : state) {
     pcl::VoxelGridCovariance<pcl::PointXYZ> grid;
@@ -278,15 +279,16 @@ void PclBuild(benchmark::State& state) {
 // Args: points, cell (mm), threads (0: all). getLeaf + Mahalanobis per point, into an
 // array of scores like ours.
 void PclQuery(benchmark::State& state) {
-  const auto n = static_cast<std::size_t>(state.range(0));
+  const auto points = static_cast<std::size_t>(state.range(0));
   const auto s = static_cast<float>(state.range(1)) / 1000.0F;
   pcl::VoxelGridCovariance<pcl::PointXYZ> grid;
   grid.setLeafSize(s, s, s);
   grid.setMinPointPerVoxel(5);
-  grid.setInputCloud(pcl_room(n, 1));
+  grid.setInputCloud(pcl_room(points, 1));
   pcl::PointCloud<pcl::PointXYZ> voxels;
   grid.filter(voxels, false);
-  const auto query = pcl_room(n, 2);
+  const auto query = pcl_room(points, 2);
+  const std::size_t n = query->size();
   const int threads = thread_count(state.range(2));
   std::vector<float> scores(n);
   for (auto _ : state) {
