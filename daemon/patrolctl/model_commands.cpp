@@ -17,6 +17,8 @@
 #include "core/model/model_serialisation.hpp"
 #include "core/scan/colourise.hpp"
 #include "daemon/patrolctl/cli.hpp"
+#include "daemon/patrolctl/model_source.hpp"
+#include "daemon/patrolctl/patrol_run.hpp"
 #include "hardware/dataset/dataset.hpp"
 
 namespace patrol::cli {
@@ -25,23 +27,6 @@ namespace po = boost::program_options;
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-/// Prints one result line; on a terminal it first clears the progress line it replaces.
-void print_line(const std::string& text) {
-  if (::isatty(STDOUT_FILENO) != 0) std::printf("\r\033[K");
-  std::printf("%s\n", text.c_str());
-  std::fflush(stdout);
-}
-
-std::string format(const char* fmt, auto... args) {
-  char buf[512];
-  std::snprintf(buf, sizeof buf, fmt, args...);
-  return buf;
-}
 
 std::string_view placement_name(TourPlacement p) {
   switch (p) {
@@ -61,42 +46,6 @@ PoseEstimator parse_estimator(const std::string& s) {
   throw UsageError("--estimator: must be ransac or trimmed-svd, got '" + s + "'");
 }
 
-std::vector<std::uint8_t> read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw UsageError("--model: cannot open '" + path + "'");
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
-
-/// Writes `bytes` to `path` through a temporary file, so a crash never leaves half a model.
-void write_file(const std::string& path, const std::vector<std::uint8_t>& bytes) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out.write(reinterpret_cast<const char*>(bytes.data()),
-              static_cast<std::streamsize>(bytes.size()));
-    if (!out) throw std::runtime_error("cannot write '" + tmp + "'");
-  }
-  std::filesystem::rename(tmp, path);
-}
-
-nlohmann::json pose_json(const Transform& T) {
-  const Eigen::Quaterniond q(T.linear());
-  return {{"translation_m", {T.translation().x(), T.translation().y(), T.translation().z()}},
-          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}}};
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  if (v.size() % 2 == 1) return *mid;
-  return 0.5 * (*mid + *std::max_element(v.begin(), mid));
-}
-
-nlohmann::json number_or_null(const std::vector<double>& v, double x) {
-  return v.empty() ? nlohmann::json(nullptr) : nlohmann::json(x);
-}
-
 }  // namespace
 
 int model_build(const std::vector<std::string>& args) {
@@ -105,7 +54,9 @@ int model_build(const std::vector<std::string>& args) {
   int max_width = FeatureParams{}.sift_max_width_px;
   po::options_description opt("options");
   opt.add_options()("dataset", po::value<std::string>()->required(), "recorded tour (dataset)")(
-      "out", po::value<std::string>()->required(), "model file to write")(
+      "out", po::value<std::string>(), "model file to write")(
+      "db", po::value<std::string>(), "store the model in this patrold database (with --name)")(
+      "name", po::value<std::string>(), "the model's name in --db")(
       "json", po::value<std::string>(), "also write the tour's placement and drift as JSON")(
       "sift-contrast", po::value(&contrast),
       "SIFT contrast threshold (default 0.04, Lowe's; small images may want 0.02)")(
@@ -115,8 +66,8 @@ int model_build(const std::vector<std::string>& args) {
       "reduce wider images to this width before SIFT (default 640; 0: never)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
-             "patrolctl model build --dataset DIR --out MODEL [--json OUT] [--sift-contrast C] "
-             "[--max-features N] [--sift-max-width W]")) {
+             "patrolctl model build --dataset DIR (--out MODEL | --db FILE --name NAME) "
+             "[--json OUT] [--sift-contrast C] [--max-features N] [--sift-max-width W]")) {
     return 0;
   }
   if (!(contrast > 0.0)) throw UsageError("--sift-contrast: must be positive");
@@ -124,6 +75,10 @@ int model_build(const std::vector<std::string>& args) {
   if (max_width < 0) throw UsageError("--sift-max-width: must not be negative");
   const std::string dir = option(vm, "dataset");
   const std::string out = option(vm, "out");
+  const std::string db_file = option(vm, "db");
+  const std::string name = option(vm, "name");
+  if (out.empty() && db_file.empty()) throw UsageError("give --out FILE or --db FILE --name NAME");
+  if (db_file.empty() != name.empty()) throw UsageError("--db and --name go together");
   const std::string json_out = option(vm, "json");
   const DatasetReader reader(dir);
   if (reader.size() == 0) throw UsageError("--dataset: '" + dir + "' holds no scans");
@@ -137,10 +92,11 @@ int model_build(const std::vector<std::string>& args) {
   Progress progress("building", static_cast<int>(reader.size()));
   nlohmann::json steps = nlohmann::json::array();
   double features_s = 0.0, register_s = 0.0;
+  std::vector<Scan> tour_scans;  // kept only for --db: their images are reference views
   for (std::size_t k = 0; k < reader.size(); ++k) {
     progress.update(static_cast<int>(k), "reading " + reader.scan_ids()[k]);
     const RawScan raw = reader.read(k);
-    const Scan scan = colourise(raw, reader.info().calibration);
+    Scan scan = colourise(raw, reader.info().calibration);
     progress.update(static_cast<int>(k), "features of " + raw.id);
     auto t0 = Clock::now();
     ScanFeatures features = extract_features(scan, params.features);
@@ -149,6 +105,7 @@ int model_build(const std::vector<std::string>& args) {
     t0 = Clock::now();
     const TourStep step = builder.add(scan, std::move(features));
     const double r_s = seconds_since(t0);
+    if (!db_file.empty()) tour_scans.push_back(std::move(scan));
     features_s += f_s;
     register_s += r_s;
     const ModelScanInfo& i = step.info;
@@ -186,15 +143,27 @@ int model_build(const std::vector<std::string>& args) {
   const ReferenceModel model = builder.finish(&ndt_stats);
   const double ndt_s = seconds_since(t0);
   const std::vector<std::uint8_t> bytes = serialise_model(model);
-  write_file(out, bytes);
+  if (!out.empty()) write_file(out, bytes);
+  if (!db_file.empty()) {
+    t0 = Clock::now();
+    const nlohmann::json params_json = {{"sift_contrast", contrast},
+                                        {"max_features", max_features},
+                                        {"sift_max_width", max_width},
+                                        {"dataset", dir}};
+    const std::int64_t id = store_model_in_db(db_file, name, params_json.dump(), model, tour_scans);
+    print_line(format("stored as model %lld '%s' in %s with its %zu tour scans in %.1f s",
+                      static_cast<long long>(id), name.c_str(), db_file.c_str(), tour_scans.size(),
+                      seconds_since(t0)));
+  }
 
   std::size_t registered = 0;
   for (const auto& i : model.info()) registered += i.placement == TourPlacement::kRegistered;
   print_line(
       format("model of %zu scans (%zu registered to the previous, %zu on odometry): "
-             "%zu Gaussians from %zu points in %.1f s; %.1f MB written to %s",
+             "%zu Gaussians from %zu points in %.1f s; %.1f MB as a model file%s",
              model.size(), registered, model.size() - registered - 1, ndt_stats.gaussians,
-             ndt_stats.input_points, ndt_s, static_cast<double>(bytes.size()) / 1e6, out.c_str()));
+             ndt_stats.input_points, ndt_s, static_cast<double>(bytes.size()) / 1e6,
+             out.empty() ? "" : (" written to " + out).c_str()));
   const TourDrift drift = tour_drift(model.info());
   nlohmann::json drift_json = nullptr;
   if (drift.first_to_last) {
@@ -234,14 +203,16 @@ int model_build(const std::vector<std::string>& args) {
 
 int register_scans(const std::vector<std::string>& args) {
   po::options_description opt("options");
-  opt.add_options()("model", po::value<std::string>()->required(), "model file (model build)")(
-      "dataset", po::value<std::string>()->required(), "dataset of scans to register")(
-      "json", po::value<std::string>(), "write the results as JSON")(
+  add_model_source_options(opt);
+  opt.add_options()("dataset", po::value<std::string>()->required(),
+                    "dataset of scans to register")("json", po::value<std::string>(),
+                                                    "write the results as JSON")(
       "estimator", po::value<std::string>(),
       "ransac (default: RANSAC, then the trimmed SVD) or trimmed-svd (the paper's alone)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
-             "patrolctl register --model MODEL --dataset DIR [--json OUT] [--estimator E]")) {
+             "patrolctl register (--model FILE | --db FILE --model NAME) --dataset DIR "
+             "[--json OUT] [--estimator E]")) {
     return 0;
   }
   const std::string model_file = option(vm, "model");
@@ -251,13 +222,7 @@ int register_scans(const std::vector<std::string>& args) {
   rp.estimator = parse_estimator(option(vm, "estimator", "ransac"));
 
   auto t0 = Clock::now();
-  const ReferenceModel model = [&] {
-    try {
-      return deserialise_model(read_file(model_file));
-    } catch (const ModelFormatError& e) {
-      throw std::runtime_error(model_file + ": " + e.what());
-    }
-  }();
+  const ReferenceModel model = load_model_source(vm);
   print_line(format("model %s: %zu reference scans, %zu Gaussians, loaded in %.1f s",
                     model_file.c_str(), model.size(), model.ndt().gaussians().size(),
                     seconds_since(t0)));
@@ -266,8 +231,7 @@ int register_scans(const std::vector<std::string>& args) {
 
   Progress progress("registering", static_cast<int>(reader.size()));
   nlohmann::json scans = nlohmann::json::array();
-  std::vector<double> terr, rerr, pipeline_s;
-  std::size_t trusted = 0;
+  std::vector<double> pipeline_s;
   for (std::size_t k = 0; k < reader.size(); ++k) {
     progress.update(static_cast<int>(k), "reading " + reader.scan_ids()[k]);
     const RawScan raw = reader.read(k);
@@ -284,32 +248,8 @@ int register_scans(const std::vector<std::string>& args) {
     const double register_s = seconds_since(t0);
     pipeline_s.push_back(features_s + register_s);
     const RegistrationResult& g = r.registration;
-    const RegistrationEvidence& e = g.evidence;
-    const auto errors = registration_errors(model, r, scan.T_world_robot_true);
-    if (g.trusted) {
-      ++trusted;
-      if (errors) {
-        terr.push_back(errors->relative.translation_m);
-        rerr.push_back(errors->relative.rotation_deg);
-      }
-    }
-    std::string line =
-        format("scan %s -> %s: %s", raw.id.c_str(), g.reference ? g.reference_id.c_str() : "-",
-               g.trusted ? "trusted" : "NOT TRUSTED (localisation failed)");
-    line += format(" [%s], S %.3f, matches %zu, 3D %zu, inliers %zu, rmse %.4f m, overlap %.2f",
-                   g.explanation.c_str(), e.similarity, e.matches, e.correspondences, e.inliers,
-                   e.inlier_rmse_m, e.overlap);
-    if (errors) {
-      line += format("; error %.3f m %.2f deg", errors->relative.translation_m,
-                     errors->relative.rotation_deg);
-      if (errors->in_model) {
-        line += format(" (in the model frame %.3f m %.2f deg)", errors->in_model->translation_m,
-                       errors->in_model->rotation_deg);
-      }
-    }
-    line += format(" (%.2f s)", features_s + register_s);
-    print_line(line);
-
+    nlohmann::json s = registration_scan_json(model, raw.id, r, scan.T_world_robot_true);
+    print_line(registration_line(s) + format(" (%.2f s)", features_s + register_s));
     nlohmann::json candidates = nlohmann::json::array();
     for (const ScanCandidate& c : g.candidates) {
       candidates.push_back({{"reference_scan", model.info(c.reference).id},
@@ -317,37 +257,8 @@ int register_scans(const std::vector<std::string>& args) {
                             {"matches", c.matches},
                             {"similarity", c.similarity}});
     }
-    nlohmann::json s = {
-        {"scan", raw.id},
-        {"reference_scan", g.reference ? nlohmann::json(g.reference_id) : nlohmann::json(nullptr)},
-        {"trusted", g.trusted},
-        {"reason", to_string(g.reason)},
-        {"explanation", g.explanation},
-        {"similarity", e.similarity},
-        {"matches", e.matches},
-        {"correspondences", e.correspondences},
-        {"inliers", e.inliers},
-        {"rmse_m", e.inlier_rmse_m},
-        {"overlap", e.overlap},
-        {"translation_std_m", e.translation_std_m},
-        {"rotation_std_deg", e.rotation_std_deg},
-        {"translation_error_m", nullptr},
-        {"rotation_error_deg", nullptr},
-        {"model_translation_error_m", nullptr},
-        {"model_rotation_error_deg", nullptr},
-        {"T_ref_current", pose_json(g.T_ref_current)},
-        {"T_model_robot", pose_json(r.T_model_robot)},
-        {"candidates", candidates},
-        {"seconds",
-         {{"colourise", colourise_s}, {"features", features_s}, {"register", register_s}}}};
-    if (errors) {
-      s["translation_error_m"] = errors->relative.translation_m;
-      s["rotation_error_deg"] = errors->relative.rotation_deg;
-      if (errors->in_model) {
-        s["model_translation_error_m"] = errors->in_model->translation_m;
-        s["model_rotation_error_deg"] = errors->in_model->rotation_deg;
-      }
-    }
+    s["candidates"] = candidates;
+    s["seconds"] = {{"colourise", colourise_s}, {"features", features_s}, {"register", register_s}};
     scans.push_back(std::move(s));
   }
   progress.update(static_cast<int>(reader.size()), "done");
@@ -356,33 +267,11 @@ int register_scans(const std::vector<std::string>& args) {
                                       ? 0.0
                                       : std::accumulate(pipeline_s.begin(), pipeline_s.end(), 0.0) /
                                             static_cast<double>(pipeline_s.size());
-  const double tmax = terr.empty() ? 0.0 : *std::max_element(terr.begin(), terr.end());
-  const double rmax = rerr.empty() ? 0.0 : *std::max_element(rerr.begin(), rerr.end());
-  std::string summary = format("%zu of %zu trusted", trusted, reader.size());
-  if (!terr.empty()) {
-    summary += format(
-        "; over the trusted with true poses: median %.3f m %.2f deg, worst %.3f m "
-        "%.2f deg",
-        median(terr), median(rerr), tmax, rmax);
-  }
-  summary += format("; %.2f s per scan (features + registration)", seconds_per_scan);
-  print_line(summary);
+  const nlohmann::json summary =
+      registration_summary_json(scans, seconds_per_scan, option(vm, "estimator", "ransac"));
+  print_line(registration_summary_line(summary));
   if (!json_out.empty()) {
-    const nlohmann::json j = {
-        {"scans", scans},
-        {"summary",
-         {{"trusted", trusted},
-          {"total", reader.size()},
-          {"median_translation_error_m", number_or_null(terr, median(terr))},
-          {"median_rotation_error_deg", number_or_null(rerr, median(rerr))},
-          {"max_translation_error_m", number_or_null(terr, tmax)},
-          {"max_rotation_error_deg", number_or_null(rerr, rmax)},
-          {"errors_over",
-           "trusted scans with true poses; translation_error_m is against the "
-           "chosen reference scan's true pose, model_translation_error_m in the "
-           "model frame tied to the world at the first reference scan"},
-          {"seconds_per_scan", seconds_per_scan},
-          {"estimator", option(vm, "estimator", "ransac")}}}};
+    const nlohmann::json j = {{"scans", scans}, {"summary", summary}};
     std::ofstream out(json_out);
     out << j.dump(2) << "\n";
     if (!out) throw std::runtime_error("cannot write '" + json_out + "'");
