@@ -5,10 +5,12 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "tests/unit/storage/temp_dir.hpp"
 
@@ -16,15 +18,15 @@ namespace {
 
 using patrol::testing::TempDir;
 
-struct Run {
+struct CommandResult {
   int code = -1;
   std::string output;
 };
 
 // Runs patrolctl with `args` (a shell word list of our own paths), stdout and stderr joined.
-Run patrolctl(const std::string& args) {
+CommandResult patrolctl(const std::string& args) {
   const std::string command = std::string(PATROLCTL_BINARY) + " " + args + " 2>&1";
-  Run r;
+  CommandResult r;
   FILE* pipe = ::popen(command.c_str(), "r");
   if (pipe == nullptr) return r;
   char buffer[4096];
@@ -40,8 +42,8 @@ TEST(PatrolctlDb, ATourBuiltIntoADatabaseRegistersAgainstTheStoredModel) {
   const std::string room = std::string(PATROL_TESTDATA_DIR) + "/real-rgbd/living-room";
   const std::string tour = (dir / "tour").string();
   const std::string db = (dir / "patrol.db").string();
-  Run r = patrolctl("dataset import-rgbd --in " + room + " --out " + tour +
-                    " --intrinsics 518,519,325.5,253.5 --depth-scale 1000");
+  CommandResult r = patrolctl("dataset import-rgbd --in " + room + " --out " + tour +
+                              " --intrinsics 518,519,325.5,253.5 --depth-scale 1000");
   ASSERT_EQ(r.code, 0) << r.output;
 
   // 640x480 frames want the lower SIFT contrast threshold (as model_builder_test).
@@ -59,12 +61,14 @@ TEST(PatrolctlDb, ATourBuiltIntoADatabaseRegistersAgainstTheStoredModel) {
   ASSERT_EQ(r.code, 0) << r.output;
   const nlohmann::json j = nlohmann::json::parse(std::ifstream(json));
   // Each tour frame is in the model: the similarity filter picks it and registers it onto
-  // itself, so every one is trusted and lands within a millimetre of its own pose.
+  // itself, so every one is trusted and lands within a millimetre of itself (the imported
+  // frames carry no true poses to grade against).
   EXPECT_EQ(j.at("summary").at("total").get<int>(), 5);
   EXPECT_EQ(j.at("summary").at("trusted").get<int>(), 5);
   for (const auto& s : j.at("scans")) {
     EXPECT_EQ(s.at("reference_scan"), s.at("scan"));
-    EXPECT_LT(s.at("translation_error_m").get<double>(), 1e-3) << s.dump();
+    const auto t = s.at("T_ref_current").at("translation_m").get<std::vector<double>>();
+    EXPECT_LT(std::hypot(t[0], t[1], t[2]), 1e-3) << s.dump();
   }
 
   // The same name again is refused, and the stored model is untouched.
