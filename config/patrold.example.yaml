@@ -11,10 +11,12 @@ hardware:
   mode: sim                   # sim | devices
   sim:
     scene: hardware/sim/scenes/paper_lab.json
+    variant: reference          # reference | changed | relit (PUT /api/v1/sim/world switches it)
+    seed: 1                     # sensor noise and odometry drift
 api:
   io_threads: 2
   allow_anonymous_loopback: true
-  web_root: ""                # e.g. /usr/share/patrold/web
+  # web_root: /usr/share/patrold/web  # default: the installed dashboard, else the build's; "" serves none
   tls:
     certificate: ""
     key: ""
