@@ -67,8 +67,9 @@ PoseInput parse_pose(const nlohmann::json& v, const std::string& where) {
   PoseInput p;
   p.x_m = coordinate(v, "x_m", where, true);
   p.y_m = coordinate(v, "y_m", where, true);
-  p.yaw_rad = v.contains("yaw_deg") ? coordinate(v, "yaw_deg", where, true) * std::numbers::pi / 180.0
-                                    : coordinate(v, "yaw_rad", where, false);
+  p.yaw_rad = v.contains("yaw_deg")
+                  ? coordinate(v, "yaw_deg", where, true) * std::numbers::pi / 180.0
+                  : coordinate(v, "yaw_rad", where, false);
   return p;
 }
 
@@ -209,7 +210,8 @@ void add_pipeline_routes(Router& router, RouteDeps& deps) {
   router.add({http::verb::post, "/api/v1/patrols", Role::kOperator, [&deps](RouteContext& c) {
                 const nlohmann::json body = parse_json_object(c.request, c.limits.max_json_depth);
                 JsonFields fields(body);
-                const auto model_id = fields.optional_int("model_id", 1, std::numeric_limits<std::int64_t>::max());
+                const auto model_id =
+                    fields.optional_int("model_id", 1, std::numeric_limits<std::int64_t>::max());
                 fields.reject_unknown();
                 if (!model_id) throw invalid_field("model_id", "is required");
                 const nlohmann::json patrol = pipeline(deps).start_patrol(*model_id, c.principal);

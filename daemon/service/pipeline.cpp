@@ -154,9 +154,9 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware,
     const auto page = models.list(500, cursor);
     for (const auto& m : page.items) {
       if (m.status != ModelStatus::kBuilding) continue;
-      models.set_status(m.id, ModelStatus::kFailed,
-                        std::string("interrupted: the daemon stopped during the build; build again"),
-                        now_());
+      models.set_status(
+          m.id, ModelStatus::kFailed,
+          std::string("interrupted: the daemon stopped during the build; build again"), now_());
       log()->warn("model {} was being built when the daemon stopped: marked failed", m.id);
     }
     cursor = page.next_cursor;
@@ -261,7 +261,8 @@ Acquired Pipeline::acquire(const std::optional<RobotPose>& pose, JobContext& ctx
   try {
     Acquired a = hw.acquire(pose, [&](std::string_view what, int done, int total) {
       ctx.checkpoint();  // a cancelled or shut-down job stops between sweeps and images
-      ctx.progress(from + (to - from) * done / std::max(1, total), "acquiring: " + std::string(what));
+      ctx.progress(from + (to - from) * done / std::max(1, total),
+                   "acquiring: " + std::string(what));
     });
     std::vector<std::string> recovered;
     {
@@ -979,9 +980,10 @@ nlohmann::json Pipeline::status() {
     nlohmann::json devices = nlohmann::json::array();
     for (const char* d : {"sim laser", "sim pan-tilt", "sim camera", "sim odometry"}) {
       const auto it = down.find(d);
-      devices.push_back({{"name", d},
-                         {"available", it == down.end()},
-                         {"error", it == down.end() ? nlohmann::json(nullptr) : nlohmann::json(it->second)}});
+      devices.push_back(
+          {{"name", d},
+           {"available", it == down.end()},
+           {"error", it == down.end() ? nlohmann::json(nullptr) : nlohmann::json(it->second)}});
     }
     j["hardware"] = {{"acquisition", "simulated"}, {"devices", devices}, {"world", w}};
   } else {

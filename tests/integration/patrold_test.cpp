@@ -18,7 +18,8 @@ namespace websocket = boost::beast::websocket;
 using http::verb;
 
 const std::string kConfig = "hardware: {mode: sim, sim: {scene: " PATROL_SOURCE_DIR
-                          "/hardware/sim/scenes/paper_lab.json}}" R"(
+                            "/hardware/sim/scenes/paper_lab.json}}"
+                            R"(
 webhooks: {allow_loopback: true, poll_ms: 100, timeout_ms: 2000, backoff_initial_s: 0.2}
 jobs: {workers: 1, queue: 4, shutdown_grace_ms: 2000}
 )";

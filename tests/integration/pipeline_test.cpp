@@ -319,11 +319,12 @@ class Interrupted : public ::testing::Test {
     const auto job = daemon.call(verb::get, "/api/v1/jobs/" + std::to_string(run_job)).json();
     EXPECT_EQ(job["state"], "failed") << job.dump();
     EXPECT_NE(job["error"].get<std::string>().find(why), std::string::npos) << job.dump();
-    EXPECT_EQ(daemon.call(verb::get, "/api/v1/patrols/" + std::to_string(patrol_id)).json()["state"],
-              "running");
+    EXPECT_EQ(
+        daemon.call(verb::get, "/api/v1/patrols/" + std::to_string(patrol_id)).json()["state"],
+        "running");
     EXPECT_EQ(daemon.terminate(), 0);
-    const std::string check = run_tool({PATROLCTL_BINARY, "db", "check", "--state-dir",
-                                        state.path().string()});
+    const std::string check =
+        run_tool({PATROLCTL_BINARY, "db", "check", "--state-dir", state.path().string()});
     EXPECT_NE(check.find("ok"), std::string::npos) << check;
   }
 

@@ -62,7 +62,9 @@ class FakePipeline : public PipelineService {
     if (id != 5) return std::nullopt;
     return std::string(reference ? "\x89PNG-ref" : "\x89PNG-cur");
   }
-  std::optional<nlohmann::json> sim_world() override { return nlohmann::json{{"variant", variant}}; }
+  std::optional<nlohmann::json> sim_world() override {
+    return nlohmann::json{{"variant", variant}};
+  }
   nlohmann::json set_sim_variant(const std::string& v, const Principal&) override {
     variant = v;
     return {{"variant", v}};
@@ -176,9 +178,9 @@ TEST(PipelineRoutes, RolesAndIds) {
       f.request(http::verb::put, "/api/v1/sim/world", x.op, R"({"variant": "changed"})").result(),
       http::status::ok);
   EXPECT_EQ(x.fake.variant, "changed");
-  EXPECT_EQ(f.request(http::verb::put, "/api/v1/sim/faults", x.op, R"({"device": "laser"})")
-                .result(),
-            http::status::forbidden);
+  EXPECT_EQ(
+      f.request(http::verb::put, "/api/v1/sim/faults", x.op, R"({"device": "laser"})").result(),
+      http::status::forbidden);
 }
 
 TEST(PipelineRoutes, EvidenceAndClouds) {
@@ -199,10 +201,10 @@ TEST(PipelineRoutes, EvidenceAndClouds) {
   EXPECT_EQ(ply[http::field::content_type], "application/vnd.ply");
   EXPECT_DOUBLE_EQ(x.fake.last_voxel.value_or(0), 0.05);
   for (const char* bad : {"0", "-1", "x", "1e9"}) {
-    EXPECT_EQ(f.request(http::verb::get, std::string("/api/v1/models/7/cloud?voxel_m=") + bad,
-                        x.viewer)
-                  .result(),
-              http::status::bad_request)
+    EXPECT_EQ(
+        f.request(http::verb::get, std::string("/api/v1/models/7/cloud?voxel_m=") + bad, x.viewer)
+            .result(),
+        http::status::bad_request)
         << bad;
   }
 }
