@@ -58,7 +58,10 @@ PoseInput parse_pose(const nlohmann::json& v, const std::string& where) {
   }
   for (const auto& [key, value] : v.items()) {
     if (key != "x_m" && key != "y_m" && key != "yaw_rad" && key != "yaw_deg") {
-      throw invalid_field(where + "." + key, "is not a known field (x_m, y_m, yaw_rad, yaw_deg)");
+      std::string field = where;
+      field += ".";
+      field += key;
+      throw invalid_field(field, "is not a known field (x_m, y_m, yaw_rad, yaw_deg)");
     }
   }
   if (v.contains("yaw_rad") && v.contains("yaw_deg")) {

@@ -53,7 +53,8 @@ std::optional<Transform> pose_from_json(const nlohmann::json& j) {
   Transform T = Transform::Identity();
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 4; ++c)
-      T.matrix()(r, c) = m[static_cast<std::size_t>(r * 4 + c)].get<double>();
+      T.matrix()(r, c) =
+          m[static_cast<std::size_t>(r) * 4 + static_cast<std::size_t>(c)].get<double>();
   }
   return T;
 }
@@ -133,7 +134,7 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware,
     : db_(db),
       jobs_(jobs),
       hardware_(hardware),
-      params_(std::move(params)),
+      params_(params),
       now_(std::move(now)),
       events_committed_(std::move(events_committed)),
       metrics_(metrics) {
@@ -541,7 +542,7 @@ std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
 
 nlohmann::json Pipeline::start_patrol(std::int64_t model_id, const api::Principal& by) {
   const auto m = storage::ModelRepository(db_).find(model_id);
-  if (!m) throw std::move(api::invalid_field("model_id", "no model " + std::to_string(model_id)));
+  if (!m) throw api::invalid_field("model_id", "no model " + std::to_string(model_id));
   if (m->status != ModelStatus::kReady) {
     throw api::conflict("model " + std::to_string(model_id) + " is " + to_string(m->status) +
                         ": a patrol needs a ready model");

@@ -122,6 +122,21 @@ class DaemonProcess {
   }
 
   unsigned short port() const { return port_; }
+  /// CPU seconds (user + system) the running daemon has used so far; -1 when unknown.
+  double cpu_seconds() const {
+    std::ifstream in("/proc/" + std::to_string(pid_) + "/stat");
+    std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const auto close = stat.rfind(')');
+    if (close == std::string::npos) return -1.0;
+    std::istringstream fields(stat.substr(close + 2));
+    std::string f;
+    double utime = 0, stime = 0;
+    for (int i = 3; i <= 15 && fields >> f; ++i) {
+      if (i == 14) utime = std::stod(f);
+      if (i == 15) stime = std::stod(f);
+    }
+    return (utime + stime) / static_cast<double>(::sysconf(_SC_CLK_TCK));
+  }
   std::filesystem::path database() const { return state_ / "patrol.db"; }
 
   Reply call(http::verb method, const std::string& target, const std::string& token = {},

@@ -139,6 +139,7 @@ TEST(PipelineIntegration, TeachAndPatrolRaiseAlarmsForTheScenesChanges) {
   EventReader reader(daemon.port(), ticket.get<std::string>());
 
   // Teach.
+  const double cpu0 = daemon.cpu_seconds();
   auto t0 = Clock::now();
   const auto model = daemon.call(verb::post, "/api/v1/models", "", R"({"name": "paper_lab"})");
   ASSERT_EQ(model.status, 201) << model.body;
@@ -150,6 +151,7 @@ TEST(PipelineIntegration, TeachAndPatrolRaiseAlarmsForTheScenesChanges) {
   const auto taught = wait_job(daemon, teach_job.json()["job_id"], 3600);
   ASSERT_EQ(taught["state"], "succeeded") << taught.dump(1) << daemon.log();
   const double teach_s = seconds_since(t0);
+  const double teach_cpu = daemon.cpu_seconds() - cpu0;
   EXPECT_EQ(daemon.call(verb::get, "/api/v1/models/" + std::to_string(model_id)).json()["status"],
             "ready");
   const Eigen::Isometry3d T_world_model = pose_of(taught["result"]["T_world_model"]);
@@ -171,6 +173,9 @@ TEST(PipelineIntegration, TeachAndPatrolRaiseAlarmsForTheScenesChanges) {
   const auto ran = wait_job(daemon, run_job.json()["job_id"], 3600);
   ASSERT_EQ(ran["state"], "succeeded") << ran.dump(1) << daemon.log();
   const double patrol_s = seconds_since(t0);
+  const double patrol_cpu = daemon.cpu_seconds() - cpu0 - teach_cpu;
+  std::printf("daemon CPU: teach %.1f s, patrol %.1f s (wall on a busy machine is longer)\n",
+              teach_cpu, patrol_cpu);
 
   // What each stop cost, for the report.
   double acquire = 0, reg = 0, detect = 0;
@@ -277,6 +282,58 @@ TEST(PipelineIntegration, TeachAndPatrolRaiseAlarmsForTheScenesChanges) {
       daemon.call(verb::get, "/api/v1/detections/" + std::to_string(first_stop) + "/cloud");
   EXPECT_EQ(cloud.status, 200);
   EXPECT_EQ(cloud.body.substr(0, 3), "ply");
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+TEST(PipelineIntegration, AFailingDeviceRaisesHardwareFaultAndRecovers) {
+  TempDir state;
+  DaemonProcess daemon(state, "hardware: {mode: sim, sim: {scene: " + kScene + "}}\n");
+  daemon.start();
+  const auto ticket = daemon.call(verb::post, "/api/v1/events/tickets").json()["ticket"];
+  EventReader reader(daemon.port(), ticket.get<std::string>());
+  const auto model = daemon.call(verb::post, "/api/v1/models", "", R"({"name": "f"})");
+  ASSERT_EQ(model.status, 201) << model.body;
+  const std::string scans =
+      "/api/v1/models/" + std::to_string(model.json()["id"].get<std::int64_t>()) + "/scans";
+
+  ASSERT_EQ(daemon
+                .call(verb::put, "/api/v1/sim/faults", "",
+                      R"({"device": "laser", "kind": "disconnected"})")
+                .status,
+            200);
+  const auto failed = wait_job(daemon, daemon.call(verb::post, scans).json()["job_id"], 600);
+  EXPECT_EQ(failed["state"], "failed");
+  EXPECT_NE(failed["error"].get<std::string>().find("sim laser"), std::string::npos)
+      << failed.dump();
+  bool laser_down = false;
+  for (const auto& d : daemon.call(verb::get, "/api/v1/status").json()["hardware"]["devices"]) {
+    if (d["name"] == "sim laser") laser_down = !d["available"].get<bool>();
+  }
+  EXPECT_TRUE(laser_down);
+
+  ASSERT_EQ(daemon.call(verb::put, "/api/v1/sim/faults", "", R"({"device": "laser", "kind": null})")
+                .status,
+            200);
+  const auto ok = wait_job(daemon, daemon.call(verb::post, scans).json()["job_id"], 600);
+  EXPECT_EQ(ok["state"], "succeeded") << ok.dump();
+  for (const auto& d : daemon.call(verb::get, "/api/v1/status").json()["hardware"]["devices"]) {
+    EXPECT_TRUE(d["available"].get<bool>()) << d.dump();
+  }
+  // The stream says it: the fault, then the recovery.
+  std::vector<std::string> seen;
+  for (int i = 0; i < 100; ++i) {
+    seen.clear();
+    for (const auto& e : reader.events()) {
+      const std::string type = e["type"];
+      if (type == "hardware.fault" || type == "hardware.recovered") {
+        seen.push_back(type + ":" + e["data"]["device"].get<std::string>());
+      }
+    }
+    if (seen.size() >= 2) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(seen,
+            (std::vector<std::string>{"hardware.fault:sim laser", "hardware.recovered:sim laser"}));
   EXPECT_EQ(daemon.terminate(), 0);
 }
 
