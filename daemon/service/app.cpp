@@ -156,6 +156,9 @@ int run_daemon(const Config& config, const std::optional<std::filesystem::path>&
   describe_metrics(metrics);
   metrics.set("patrol_hardware_up", {{"mode", config.hardware_mode}}, 0);
 
+  // The hub outlives the I/O context: websocket sessions still queued in it when it is
+  // destroyed unregister from the hub (declared after it, the hub was freed first).
+  api::EventHub hub;
   asio::io_context api_io(config.io_threads);
   asio::io_context dispatcher_io(1);
   auto dispatcher_work = asio::make_work_guard(dispatcher_io);
@@ -173,7 +176,6 @@ int run_daemon(const Config& config, const std::optional<std::filesystem::path>&
         }
       });
 
-  api::EventHub hub;
   auto events_committed = [&hub, &dispatcher] {
     hub.wake_all();
     dispatcher.wake();

@@ -82,7 +82,7 @@ TEST(Patrold, HealthStatusAndAuth) {
   const auto metrics = r.daemon.call(verb::get, "/metrics", r.viewer);
   EXPECT_NE(metrics.body.find("patrol_http_requests_total{"), std::string::npos);
   EXPECT_NE(metrics.body.find("patrol_alarms{state=\"open\"} 1"), std::string::npos);
-  EXPECT_EQ(r.daemon.terminate(), 0);
+  EXPECT_EQ(r.daemon.terminate(), 0) << r.daemon.log();
 }
 
 TEST(Patrold, AckIsAuditedAndStreamedInOrder) {
@@ -135,7 +135,7 @@ TEST(Patrold, AckIsAuditedAndStreamedInOrder) {
   boost::beast::flat_buffer b;
   again.read(b);
   EXPECT_EQ(nlohmann::json::parse(boost::beast::buffers_to_string(b.data()))["seq"], e3["seq"]);
-  EXPECT_EQ(r.daemon.terminate(), 0);
+  EXPECT_EQ(r.daemon.terminate(), 0) << r.daemon.log();
 }
 
 TEST(Patrold, WebhookReceivesSignedAlarmAndTestDelivery) {
@@ -189,7 +189,7 @@ TEST(Patrold, WebhookReceivesSignedAlarmAndTestDelivery) {
                                      R"({"url": "http://169.254.169.254/latest/meta-data"})");
   expect_problem(refused, 422);
   EXPECT_NE(refused.json()["detail"].get<std::string>().find("169.254.169.254"), std::string::npos);
-  EXPECT_EQ(r.daemon.terminate(), 0);
+  EXPECT_EQ(r.daemon.terminate(), 0) << r.daemon.log();
 }
 
 TEST(Patrold, BadInputIs4xxAndTheDaemonKeepsServing) {
@@ -211,7 +211,7 @@ TEST(Patrold, BadInputIs4xxAndTheDaemonKeepsServing) {
   // Still serving, and nothing was stored by the bad requests.
   EXPECT_EQ(r.daemon.call(verb::get, "/health").status, 200);
   EXPECT_TRUE(r.daemon.call(verb::get, hooks, r.admin).json()["items"].empty());
-  EXPECT_EQ(r.daemon.terminate(), 0);
+  EXPECT_EQ(r.daemon.terminate(), 0) << r.daemon.log();
 }
 
 TEST(Patrold, RestartKeepsStateAndUndeliveredWebhooks) {
@@ -227,7 +227,7 @@ TEST(Patrold, RestartKeepsStateAndUndeliveredWebhooks) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   ASSERT_FALSE(down.requests().empty());
-  EXPECT_EQ(r.daemon.terminate(), 0);
+  EXPECT_EQ(r.daemon.terminate(), 0) << r.daemon.log();
 
   // The receiver comes back on another port; point the hook there through storage, as
   // if DNS had moved, and restart: the owed delivery goes out.
@@ -247,7 +247,7 @@ TEST(Patrold, RestartKeepsStateAndUndeliveredWebhooks) {
   ASSERT_EQ(up.requests().size(), 1U);
   EXPECT_EQ(nlohmann::json::parse(up.requests()[0].body)["type"], "alarm.raised");
   EXPECT_EQ(r.daemon.call(verb::get, "/api/v1/alarms", r.viewer).json()["items"].size(), 1U);
-  EXPECT_EQ(r.daemon.terminate(), 0);
+  EXPECT_EQ(r.daemon.terminate(), 0) << r.daemon.log();
 }
 
 }  // namespace

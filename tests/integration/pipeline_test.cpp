@@ -306,7 +306,8 @@ TEST(PipelineIntegration, AFailingDeviceRaisesHardwareFaultAndRecovers) {
   EXPECT_NE(failed["error"].get<std::string>().find("sim laser"), std::string::npos)
       << failed.dump();
   bool laser_down = false;
-  for (const auto& d : daemon.call(verb::get, "/api/v1/status").json()["hardware"]["devices"]) {
+  const auto down = daemon.call(verb::get, "/api/v1/status").json();
+  for (const auto& d : down["hardware"]["devices"]) {
     if (d["name"] == "sim laser") laser_down = !d["available"].get<bool>();
   }
   EXPECT_TRUE(laser_down);
@@ -316,7 +317,8 @@ TEST(PipelineIntegration, AFailingDeviceRaisesHardwareFaultAndRecovers) {
             200);
   const auto ok = wait_job(daemon, daemon.call(verb::post, scans).json()["job_id"], 600);
   EXPECT_EQ(ok["state"], "succeeded") << ok.dump();
-  for (const auto& d : daemon.call(verb::get, "/api/v1/status").json()["hardware"]["devices"]) {
+  const auto up = daemon.call(verb::get, "/api/v1/status").json();
+  for (const auto& d : up["hardware"]["devices"]) {
     EXPECT_TRUE(d["available"].get<bool>()) << d.dump();
   }
   // The stream says it: the fault, then the recovery.
