@@ -383,7 +383,7 @@ class Interrupted : public ::testing::Test {
         "running");
     EXPECT_EQ(daemon.terminate(), 0);
     const std::string check =
-        run_tool({PATROLCTL_BINARY, "db", "check", "--state-dir", state.path().string()});
+        run_tool({PATROLCTL_BINARY, "db", "check", "--db", (state / "patrol.db").string()});
     EXPECT_NE(check.find("ok"), std::string::npos) << check;
   }
 
