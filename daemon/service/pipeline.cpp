@@ -53,7 +53,8 @@ std::optional<Transform> pose_from_json(const nlohmann::json& j) {
   Transform T = Transform::Identity();
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 4; ++c)
-      T.matrix()(r, c) = m[static_cast<std::size_t>(r * 4 + c)].get<double>();
+      T.matrix()(r, c) =
+          m[static_cast<std::size_t>(r) * 4 + static_cast<std::size_t>(c)].get<double>();
   }
   return T;
 }
@@ -133,7 +134,7 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware,
     : db_(db),
       jobs_(jobs),
       hardware_(hardware),
-      params_(std::move(params)),
+      params_(params),
       now_(std::move(now)),
       events_committed_(std::move(events_committed)),
       metrics_(metrics) {
@@ -154,9 +155,9 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware,
     const auto page = models.list(500, cursor);
     for (const auto& m : page.items) {
       if (m.status != ModelStatus::kBuilding) continue;
-      models.set_status(m.id, ModelStatus::kFailed,
-                        std::string("interrupted: the daemon stopped during the build; build again"),
-                        now_());
+      models.set_status(
+          m.id, ModelStatus::kFailed,
+          std::string("interrupted: the daemon stopped during the build; build again"), now_());
       log()->warn("model {} was being built when the daemon stopped: marked failed", m.id);
     }
     cursor = page.next_cursor;
@@ -261,7 +262,8 @@ Acquired Pipeline::acquire(const std::optional<RobotPose>& pose, JobContext& ctx
   try {
     Acquired a = hw.acquire(pose, [&](std::string_view what, int done, int total) {
       ctx.checkpoint();  // a cancelled or shut-down job stops between sweeps and images
-      ctx.progress(from + (to - from) * done / std::max(1, total), "acquiring: " + std::string(what));
+      ctx.progress(from + (to - from) * done / std::max(1, total),
+                   "acquiring: " + std::string(what));
     });
     std::vector<std::string> recovered;
     {
@@ -540,7 +542,7 @@ std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
 
 nlohmann::json Pipeline::start_patrol(std::int64_t model_id, const api::Principal& by) {
   const auto m = storage::ModelRepository(db_).find(model_id);
-  if (!m) throw std::move(api::invalid_field("model_id", "no model " + std::to_string(model_id)));
+  if (!m) throw api::invalid_field("model_id", "no model " + std::to_string(model_id));
   if (m->status != ModelStatus::kReady) {
     throw api::conflict("model " + std::to_string(model_id) + " is " + to_string(m->status) +
                         ": a patrol needs a ready model");
@@ -979,9 +981,10 @@ nlohmann::json Pipeline::status() {
     nlohmann::json devices = nlohmann::json::array();
     for (const char* d : {"sim laser", "sim pan-tilt", "sim camera", "sim odometry"}) {
       const auto it = down.find(d);
-      devices.push_back({{"name", d},
-                         {"available", it == down.end()},
-                         {"error", it == down.end() ? nlohmann::json(nullptr) : nlohmann::json(it->second)}});
+      devices.push_back(
+          {{"name", d},
+           {"available", it == down.end()},
+           {"error", it == down.end() ? nlohmann::json(nullptr) : nlohmann::json(it->second)}});
     }
     j["hardware"] = {{"acquisition", "simulated"}, {"devices", devices}, {"world", w}};
   } else {
