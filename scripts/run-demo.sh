@@ -38,7 +38,9 @@ scripts/install-deps.sh demo
 say "building patrold and patrolctl"
 build_dir=${BUILD_DIR:-build}
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-cmake --build "$build_dir" -j "$(nproc)" --target patrold patrolctl
+# patrol_web stages the dashboard with three.js (npm) into "$build_dir/web".
+cmake --build "$build_dir" -j "$(nproc)" --target patrold patrolctl patrol_web
+web_dir="$(cd "$build_dir" && pwd)/web"
 patrold="$build_dir/daemon/patrold/patrold"
 patrolctl="$build_dir/daemon/patrolctl/patrolctl"
 
@@ -56,7 +58,7 @@ config="$state_dir/patrold.yaml"
   echo "hardware:"
   echo "  mode: sim"
   echo "  sim: {scene: $repo/hardware/sim/scenes/paper_lab.json, variant: reference}"
-  [ -d "$repo/web_static" ] && echo "api: {web_root: $repo/web_static}"
+  echo "api: {web_root: $web_dir}"
   echo "jobs: {workers: 1, queue: 8}"
 } >"$config"
 
@@ -131,8 +133,7 @@ say "open alarms"
 api GET "/api/v1/alarms?state=open&limit=100" |
   jq -r '.items[] | "  alarm \(.id): \(.kind) at (\(.centroid | map(.*100|round/100) | join(", "))) m, size \(.size_m*100|round/100) m"'
 
-ui="$base/"
-[ -d "$repo/web_static" ] && ui="$base/ui/"
+ui="$base/ui/"
 say "done in $(( $(date +%s) - started )) s; patrold keeps running (pid $(cat "$pid_file"))"
 echo "  dashboard: $ui"
 echo "  API:       $base/api/v1/status   (OpenAPI: $base/api/v1/openapi.json)"
