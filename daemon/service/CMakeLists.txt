@@ -7,7 +7,9 @@ add_library(patrol_service app.cpp config.cpp job_pool.cpp logging.cpp operation
 target_include_directories(patrol_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(patrol_service PRIVATE PATROL_VERSION="${PROJECT_VERSION}"
   PATROL_INSTALLED_WEB_ROOT="${CMAKE_INSTALL_FULL_DATADIR}/patrold/web"
-  PATROL_BUILD_WEB_ROOT="${PATROL_WEB_DIR}")
+  PATROL_BUILD_WEB_ROOT="${PATROL_WEB_DIR}"
+  PATROL_INSTALLED_SCENE="${CMAKE_INSTALL_FULL_DATADIR}/patrold/scenes/paper_lab.json"
+  PATROL_SOURCE_SCENE="${PROJECT_SOURCE_DIR}/hardware/sim/scenes/paper_lab.json")
 target_link_libraries(patrol_service
   PUBLIC patrol_api patrol_webhooks patrol_storage patrol_sim_devices patrol_hardware patrol_core
          yaml-cpp

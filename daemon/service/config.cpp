@@ -253,6 +253,14 @@ std::optional<std::filesystem::path> default_web_root() {
   return std::nullopt;
 }
 
+std::filesystem::path default_sim_scene() {
+  const std::filesystem::path installed = PATROL_INSTALLED_SCENE;
+  std::error_code ec;
+  return std::filesystem::is_regular_file(installed, ec)
+             ? installed
+             : std::filesystem::path(PATROL_SOURCE_SCENE);
+}
+
 std::filesystem::path Config::database_path() const {
   const std::filesystem::path file(database_file);
   return file.is_absolute() ? file : state_dir / file;

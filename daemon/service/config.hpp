@@ -24,6 +24,9 @@ class ConfigError : public std::runtime_error {
 /// (<datadir>/patrold/web) when it holds an index.html, else this build's staged copy,
 /// else none (the API alone is served).
 std::optional<std::filesystem::path> default_web_root();
+/// The simulated lab: the installed scene (`<datadir>/patrold/scenes/paper_lab.json`) when
+/// it exists, else the source tree's, so the daemon finds it whatever its working folder.
+std::filesystem::path default_sim_scene();
 
 /// Everything patrold can be told, with the defaults it runs with when no file is given.
 /// docs/configuration.md documents every key; a test checks that it names each one.
@@ -39,7 +42,7 @@ struct Config {
 
   // --- hardware
   std::string hardware_mode = "sim";  ///< "sim" (simulated devices) or "devices" (real)
-  std::filesystem::path sim_scene = "hardware/sim/scenes/paper_lab.json";
+  std::filesystem::path sim_scene = default_sim_scene();
   /// The scene variant the simulated world starts in ("reference", "changed", ...);
   /// PUT /api/v1/sim/world switches it while the daemon runs.
   std::string sim_variant = "reference";

@@ -10,3 +10,6 @@ target_include_directories(patrol_sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(patrol_sim
   PUBLIC patrol_core Eigen3::Eigen opencv_core opencv_imgproc nlohmann_json::nlohmann_json
   PRIVATE patrol_warnings)
+
+# The scenes the daemon's simulated default runs on (daemon/service/config.hpp).
+install(DIRECTORY scenes/ DESTINATION ${CMAKE_INSTALL_DATADIR}/patrold/scenes)

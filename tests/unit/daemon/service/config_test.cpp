@@ -21,7 +21,10 @@ TEST(Config, DefaultsAreTheSimulatedLoopbackDaemon) {
   EXPECT_EQ(c.listen_port, 8080);
   EXPECT_EQ(c.state_dir, "var");
   EXPECT_EQ(c.hardware_mode, "sim");
-  EXPECT_EQ(c.sim_scene, "hardware/sim/scenes/paper_lab.json");
+  // Found whatever the working folder: an absolute path to a scene that exists.
+  EXPECT_TRUE(c.sim_scene.is_absolute()) << c.sim_scene;
+  EXPECT_EQ(c.sim_scene.filename(), "paper_lab.json");
+  EXPECT_TRUE(std::filesystem::is_regular_file(c.sim_scene)) << c.sim_scene;
   EXPECT_TRUE(c.listen_is_loopback());
   EXPECT_EQ(c.database_path(), std::filesystem::path("var") / "patrol.db");
 }
