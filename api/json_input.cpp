@@ -36,7 +36,9 @@ nlohmann::json parse_json_object(const Request& req, int max_depth) {
         });
   } catch (const TooDeep&) {
     throw bad_request("the JSON body nests deeper than " + std::to_string(max_depth) + " levels");
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // parse_error for bad syntax, out_of_range for a number too large for a double
+    // (found by fuzzing: it escaped as an uncaught exception).
     throw bad_request("the body is not valid JSON: " + std::string(e.what()));
   }
   if (!parsed.is_object()) {

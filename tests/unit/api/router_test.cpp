@@ -169,6 +169,9 @@ TEST(Router, BadBodiesAre4xxNamingTheProblem) {
                  http::status::unsupported_media_type, "unsupported-media-type");
   res = f.request(http::verb::post, hooks, admin, R"({"url": "http://169.254.169.254/latest"})");
   expect_problem(res, http::status::unprocessable_entity, "invalid-field");
+  // A number no double holds (found by fuzzing).
+  expect_problem(f.request(http::verb::post, hooks, admin, R"({"url": 1e999})"),
+                 http::status::bad_request, "bad-request");
   // Nesting past the limit is refused before a tree is built.
   const std::string deep = "{\"url\":" + std::string(100, '[') + std::string(100, ']') + "}";
   expect_problem(f.request(http::verb::post, hooks, admin, deep), http::status::bad_request,
