@@ -109,6 +109,72 @@ constexpr const char* kHeaderTile =
     "SELECT t.bytes FROM model_tiles t WHERE t.model_id = ? AND t.kind = 'ndt' AND NOT EXISTS "
     "(SELECT 1 FROM model_tile_bounds b WHERE b.id = t.id)";
 
+// The readers below take the caller's connection, so that load_model reads every part of
+// a model in one snapshot: a writer replacing the model cannot mix old and new parts.
+NdtRegion read_ndt_region(SQLite::Database& c, std::int64_t id, const Eigen::AlignedBox3f& region) {
+  require_model(c, id);
+  SQLite::Statement h(c, kHeaderTile);
+  h.bind(1, id);
+  if (!h.executeStep()) {
+    throw StorageError(StorageErrorKind::kNotFound,
+                       "model " + std::to_string(id) + " has not been built");
+  }
+  NdtRegion out;
+  out.bytes_read = static_cast<std::size_t>(h.getColumn(0).getBytes());
+  const ColourNdt header = ColourNdt::deserialise(blob_of(h.getColumn(0)));
+
+  // One cell of margin: the neighbour candidates of a point inside the region.
+  const double margin = header.params().cell_size;
+  SQLite::Statement q(c,
+                      "SELECT t.bytes FROM model_tile_bounds b JOIN model_tiles t ON t.id = "
+                      "b.id WHERE t.model_id = ? AND b.max_x >= ? AND b.min_x <= ? AND "
+                      "b.max_y >= ? AND b.min_y <= ? AND b.max_z >= ? AND b.min_z <= ?");
+  q.bind(1, id);
+  for (int k = 0; k < 3; ++k) {
+    q.bind(2 + 2 * k, static_cast<double>(region.min()[k]) - margin);
+    q.bind(3 + 2 * k, static_cast<double>(region.max()[k]) + margin);
+  }
+  std::vector<NdtGaussian> gaussians;
+  while (q.executeStep()) {
+    const SQLite::Column bytes = q.getColumn(0);
+    out.bytes_read += static_cast<std::size_t>(bytes.getBytes());
+    ++out.tiles_read;
+    const ColourNdt tile = ColourNdt::deserialise(blob_of(bytes));
+    gaussians.insert(gaussians.end(), tile.gaussians().begin(), tile.gaussians().end());
+  }
+  sort_by_cell(gaussians);
+  out.ndt = ColourNdt(header.params(), std::move(gaussians));
+  return out;
+}
+
+Eigen::AlignedBox3f everywhere() {
+  const Eigen::Vector3f big = Eigen::Vector3f::Constant(std::numeric_limits<float>::max());
+  return {-big, big};
+}
+
+std::optional<std::vector<std::uint8_t>> read_tile(SQLite::Database& c, std::int64_t id,
+                                                   const char* kind) {
+  SQLite::Statement q(c, "SELECT bytes FROM model_tiles WHERE model_id = ? AND kind = ?");
+  q.bind(1, id);
+  q.bind(2, kind);
+  if (!q.executeStep()) return std::nullopt;
+  return blob_of(q.getColumn(0));
+}
+
+std::vector<ReferenceScanRecord> read_reference_scans(SQLite::Database& c, std::int64_t id) {
+  SQLite::Statement q(c,
+                      "SELECT seq, scan_id, pose_json, sensor_origin_json, record FROM "
+                      "model_scans WHERE model_id = ? ORDER BY seq");
+  q.bind(1, id);
+  std::vector<ReferenceScanRecord> out;
+  while (q.executeStep()) {
+    out.push_back({q.getColumn(0).getInt(), optional_int64(q.getColumn(1)),
+                   q.getColumn(2).getString(), q.getColumn(3).getString(),
+                   blob_of(q.getColumn(4))});
+  }
+  return out;
+}
+
 }  // namespace
 
 const char* to_string(ModelStatus status) {
@@ -276,61 +342,53 @@ void ModelRepository::store_built(std::int64_t id, const ColourNdt& ndt,
 }
 
 ColourNdt ModelRepository::load_ndt(std::int64_t id) {
-  const Eigen::Vector3f big = Eigen::Vector3f::Constant(std::numeric_limits<float>::max());
-  return load_ndt_region(id, Eigen::AlignedBox3f(-big, big)).ndt;
+  return load_ndt_region(id, everywhere()).ndt;
 }
 
 NdtRegion ModelRepository::load_ndt_region(std::int64_t id, const Eigen::AlignedBox3f& region) {
-  return db_.read([&](SQLite::Database& c) {
-    require_model(c, id);
-    SQLite::Statement h(c, kHeaderTile);
-    h.bind(1, id);
-    if (!h.executeStep()) {
-      throw StorageError(StorageErrorKind::kNotFound,
-                         "model " + std::to_string(id) + " has not been built");
-    }
-    NdtRegion out;
-    out.bytes_read = static_cast<std::size_t>(h.getColumn(0).getBytes());
-    const ColourNdt header = ColourNdt::deserialise(blob_of(h.getColumn(0)));
-
-    // One cell of margin: the neighbour candidates of a point inside the region.
-    const double margin = header.params().cell_size;
-    SQLite::Statement q(c,
-                        "SELECT t.bytes FROM model_tile_bounds b JOIN model_tiles t ON t.id = "
-                        "b.id WHERE t.model_id = ? AND b.max_x >= ? AND b.min_x <= ? AND "
-                        "b.max_y >= ? AND b.min_y <= ? AND b.max_z >= ? AND b.min_z <= ?");
-    q.bind(1, id);
-    for (int k = 0; k < 3; ++k) {
-      q.bind(2 + 2 * k, static_cast<double>(region.min()[k]) - margin);
-      q.bind(3 + 2 * k, static_cast<double>(region.max()[k]) + margin);
-    }
-    std::vector<NdtGaussian> gaussians;
-    while (q.executeStep()) {
-      const SQLite::Column bytes = q.getColumn(0);
-      out.bytes_read += static_cast<std::size_t>(bytes.getBytes());
-      ++out.tiles_read;
-      const ColourNdt tile = ColourNdt::deserialise(blob_of(bytes));
-      gaussians.insert(gaussians.end(), tile.gaussians().begin(), tile.gaussians().end());
-    }
-    sort_by_cell(gaussians);
-    out.ndt = ColourNdt(header.params(), std::move(gaussians));
-    return out;
-  });
+  return db_.read([&](SQLite::Database& c) { return read_ndt_region(c, id, region); });
 }
 
 std::optional<std::vector<std::uint8_t>> ModelRepository::load_visibility(std::int64_t id) {
-  return load_tile(id, "visibility");
+  return db_.read([&](SQLite::Database& c) { return read_tile(c, id, "visibility"); });
 }
 
-std::optional<std::vector<std::uint8_t>> ModelRepository::load_tile(std::int64_t id,
-                                                                    const char* kind) {
-  return db_.read([&](SQLite::Database& c) -> std::optional<std::vector<std::uint8_t>> {
-    SQLite::Statement q(c, "SELECT bytes FROM model_tiles WHERE model_id = ? AND kind = ?");
-    q.bind(1, id);
-    q.bind(2, kind);
-    if (!q.executeStep()) return std::nullopt;
-    return blob_of(q.getColumn(0));
+std::vector<ReferenceScanRecord> ModelRepository::reference_scans(std::int64_t id) {
+  return db_.read([&](SQLite::Database& c) { return read_reference_scans(c, id); });
+}
+
+ReferenceModel ModelRepository::load_model(std::int64_t id) {
+  struct Parts {
+    std::vector<std::uint8_t> settings;
+    ColourNdt ndt;
+    std::vector<ReferenceScanRecord> records;
+  };
+  Parts parts = db_.read([&](SQLite::Database& c) {
+    require_model(c, id);
+    std::optional<std::vector<std::uint8_t>> settings = read_tile(c, id, "settings");
+    if (!settings) {
+      throw StorageError(StorageErrorKind::kNotFound,
+                         "model " + std::to_string(id) +
+                             " has no reference scans for registration (not built, stored as an "
+                             "NDT alone, or stored by schema version 1: build it again)");
+    }
+    return Parts{std::move(*settings), read_ndt_region(c, id, everywhere()).ndt,
+                 read_reference_scans(c, id)};
   });
+  try {
+    std::vector<ModelScanInfo> info;
+    std::vector<ReferenceScan> scans;
+    for (const ReferenceScanRecord& r : parts.records) {
+      ModelScan s = deserialise_model_scan(r.record);
+      info.push_back(std::move(s.info));
+      scans.push_back(std::move(s.scan));
+    }
+    return {deserialise_settings(parts.settings), std::move(info), std::move(scans),
+            std::move(parts.ndt)};
+  } catch (const ModelFormatError& e) {
+    throw StorageError(StorageErrorKind::kCorrupt,
+                       "model " + std::to_string(id) + ": stored reference scans: " + e.what());
+  }
 }
 
 void ModelRepository::store_model(std::int64_t id, const ReferenceModel& model,
@@ -357,48 +415,6 @@ void ModelRepository::store_model(std::int64_t id, const ReferenceModel& model,
   }
   store_built(id, model.ndt(), visibility.serialise(), serialise_settings(model.settings()),
               records, now, params);
-}
-
-ReferenceModel ModelRepository::load_model(std::int64_t id) {
-  const std::optional<std::vector<std::uint8_t>> settings = load_tile(id, "settings");
-  if (!settings) {
-    db_.read([&](SQLite::Database& c) { require_model(c, id); });
-    throw StorageError(StorageErrorKind::kNotFound,
-                       "model " + std::to_string(id) +
-                           " has no reference scans for registration (not built, stored as an NDT "
-                           "alone, or stored by schema version 1: build it again)");
-  }
-  ColourNdt ndt = load_ndt(id);
-  const std::vector<ReferenceScanRecord> records = reference_scans(id);
-  try {
-    std::vector<ModelScanInfo> info;
-    std::vector<ReferenceScan> scans;
-    for (const ReferenceScanRecord& r : records) {
-      ModelScan s = deserialise_model_scan(r.record);
-      info.push_back(std::move(s.info));
-      scans.push_back(std::move(s.scan));
-    }
-    return {deserialise_settings(*settings), std::move(info), std::move(scans), std::move(ndt)};
-  } catch (const ModelFormatError& e) {
-    throw StorageError(StorageErrorKind::kCorrupt,
-                       "model " + std::to_string(id) + ": stored reference scans: " + e.what());
-  }
-}
-
-std::vector<ReferenceScanRecord> ModelRepository::reference_scans(std::int64_t id) {
-  return db_.read([&](SQLite::Database& c) {
-    SQLite::Statement q(c,
-                        "SELECT seq, scan_id, pose_json, sensor_origin_json, record FROM "
-                        "model_scans WHERE model_id = ? ORDER BY seq");
-    q.bind(1, id);
-    std::vector<ReferenceScanRecord> out;
-    while (q.executeStep()) {
-      out.push_back({q.getColumn(0).getInt(), optional_int64(q.getColumn(1)),
-                     q.getColumn(2).getString(), q.getColumn(3).getString(),
-                     blob_of(q.getColumn(4))});
-    }
-    return out;
-  });
 }
 
 void ModelRepository::remove(std::int64_t id) {

@@ -109,8 +109,6 @@ class ModelRepository {
   void remove(std::int64_t id);
 
  private:
-  std::optional<std::vector<std::uint8_t>> load_tile(std::int64_t id, const char* kind);
-
   Database& db_;
 };
 
