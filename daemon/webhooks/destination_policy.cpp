@@ -34,8 +34,8 @@ bool never_allowed(const ip::address& a) {
 
 bool in_network(const ip::address& a, const Network& n) {
   if (const auto* v4 = std::get_if<ip::network_v4>(&n)) {
-    return a.is_v4() && ip::make_network_v4(a.to_v4(), v4->prefix_length()).canonical() ==
-                            v4->canonical();
+    return a.is_v4() &&
+           ip::make_network_v4(a.to_v4(), v4->prefix_length()).canonical() == v4->canonical();
   }
   const auto& v6 = std::get<ip::network_v6>(n);
   return a.is_v6() &&
@@ -69,10 +69,12 @@ Url parse_url(const std::string& text) {
   std::string port;
   if (authority.starts_with("[")) {
     const auto close = authority.find(']');
-    if (close == std::string::npos) throw DestinationRefused("webhook URL '" + text + "': bad IPv6 host");
+    if (close == std::string::npos)
+      throw DestinationRefused("webhook URL '" + text + "': bad IPv6 host");
     url.host = authority.substr(1, close - 1);
     if (close + 1 < authority.size()) {
-      if (authority[close + 1] != ':') throw DestinationRefused("webhook URL '" + text + "': bad port");
+      if (authority[close + 1] != ':')
+        throw DestinationRefused("webhook URL '" + text + "': bad port");
       port = authority.substr(close + 2);
     }
   } else {
@@ -126,9 +128,8 @@ std::vector<ip::address> DestinationPolicy::permitted(
       why = "link-local, multicast or unspecified addresses are never webhook destinations";
     } else if (a.is_loopback()) {
       if (!allow_loopback) why = "loopback is not allowed by the configuration";
-    } else if (!host_listed &&
-               std::none_of(allowed_networks.begin(), allowed_networks.end(),
-                            [&](const Network& n) { return in_network(a, n); })) {
+    } else if (!host_listed && std::none_of(allowed_networks.begin(), allowed_networks.end(),
+                                            [&](const Network& n) { return in_network(a, n); })) {
       why = "neither the host nor the address is on the webhook allow-list";
     }
     if (why.empty()) {

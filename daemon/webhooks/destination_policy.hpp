@@ -20,7 +20,7 @@ class DestinationRefused : public std::runtime_error {
 /// An http(s) URL split into what a client needs.
 struct Url {
   bool tls = false;
-  std::string host;    ///< lower-case name, or an address without brackets
+  std::string host;  ///< lower-case name, or an address without brackets
   std::uint16_t port = 0;
   std::string target;  ///< path and query, at least "/"
 };

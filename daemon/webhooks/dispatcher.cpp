@@ -164,8 +164,8 @@ asio::awaitable<Dispatcher::Outcome> Dispatcher::send(const storage::Delivery& d
     resolve_deadline.async_wait([&resolver](boost::system::error_code ec) {
       if (!ec) resolver.cancel();
     });
-    const auto results = co_await resolver.async_resolve(url.host, std::to_string(url.port),
-                                                         asio::use_awaitable);
+    const auto results =
+        co_await resolver.async_resolve(url.host, std::to_string(url.port), asio::use_awaitable);
     resolve_deadline.cancel();
     std::vector<asio::ip::address> resolved;
     for (const auto& r : results) resolved.push_back(r.endpoint().address());
@@ -191,8 +191,8 @@ asio::awaitable<Dispatcher::Outcome> Dispatcher::send(const storage::Delivery& d
   } catch (const DestinationRefused& e) {
     out = {false, std::nullopt, e.what()};
   } catch (const boost::system::system_error& e) {
-    const bool timed_out = e.code() == beast::error::timeout ||
-                           e.code() == asio::error::operation_aborted;
+    const bool timed_out =
+        e.code() == beast::error::timeout || e.code() == asio::error::operation_aborted;
     out = {false, std::nullopt,
            timed_out ? "timed out after " + std::to_string(params_.timeout.count()) + " ms"
                      : e.code().message()};

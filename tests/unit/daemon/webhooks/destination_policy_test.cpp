@@ -32,9 +32,9 @@ TEST(ParseUrl, SplitsWhatAClientNeeds) {
 }
 
 TEST(ParseUrl, RefusesWhatCouldMisleadTheClient) {
-  for (const char* bad : {"ftp://host/", "file:///etc/passwd", "http://user:pw@host/",
-                          "http://host:0/", "http://host:99999/", "http:///path",
-                          "http://host/#frag", "http://[::1/"}) {
+  for (const char* bad :
+       {"ftp://host/", "file:///etc/passwd", "http://user:pw@host/", "http://host:0/",
+        "http://host:99999/", "http:///path", "http://host/#frag", "http://[::1/"}) {
     EXPECT_THROW(parse_url(bad), DestinationRefused) << bad;
   }
 }

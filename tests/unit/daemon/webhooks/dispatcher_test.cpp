@@ -6,10 +6,10 @@
 #include <boost/asio/use_future.hpp>
 #include <chrono>
 
+#include "../../../support/webhook_receiver.hpp"
+#include "../../storage/temp_dir.hpp"
 #include "daemon/webhooks/signature.hpp"
 #include "storage/alarm_repository.hpp"
-#include "../../storage/temp_dir.hpp"
-#include "../../../support/webhook_receiver.hpp"
 
 namespace patrol::webhooks {
 namespace {
@@ -109,8 +109,9 @@ TEST(Dispatcher, FailureIsRetriedWithBackoffAndTheSameId) {
 TEST(Dispatcher, RedirectsAreNotFollowed) {
   Fixture f;
   WebhookReceiver elsewhere;
-  WebhookReceiver receiver(
-      [&](const WebhookReceiver::Request&) { return Answer{302, {}, elsewhere.url()}; });
+  WebhookReceiver receiver([&](const WebhookReceiver::Request&) {
+    return Answer{302, {}, elsewhere.url()};
+  });
   const auto hook = f.subscribe(receiver.url());
   queue_event(f.db, f.now);
   Dispatcher d(f.io, f.hooks, f.policy, f.params, [&] { return f.now; });
