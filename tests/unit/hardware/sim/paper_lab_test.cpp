@@ -1,12 +1,12 @@
 // hardware/sim/scenes/paper_lab.json: the lab of the paper's experiment (Sec. VI) must
 // hold what the evaluation relies on: the routes of Sec. VI-C, the seven changes of
-// Sec. VI-D with their sizes, the patrol lighting, and poses a robot can stand at.
+// Sec. VI-D with their sizes. What every scene file must hold (poses a robot can stand
+// at, the patrol lighting) is checked in scene_files_test.cpp.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <numbers>
 
 #include "hardware/sim/ground_truth.hpp"
 #include "hardware/sim/scene.hpp"
@@ -41,19 +41,11 @@ const ObjectSpec& object(const std::vector<ObjectSpec>& objects, const std::stri
   return *it;
 }
 
-TEST(PaperLab, RoutesHaveThePapersPoseCountsAtDistinctPositions) {
-  // Sec. VI-C: 22 reference poses, then 24 detection poses at other positions.
-  const auto& ref = lab().route("reference");
-  const auto& patrol = lab().route("patrol");
-  EXPECT_EQ(ref.size(), 22U);
-  EXPECT_EQ(patrol.size(), 24U);
-  for (const auto& p : patrol) {
-    double nearest = 1e9;
-    for (const auto& r : ref) nearest = std::min(nearest, std::hypot(p.x - r.x, p.y - r.y));
-    // Other positions, yet near enough to the tour that the scans overlap (Sec. VI-C).
-    EXPECT_GT(nearest, 0.2) << p.x << ", " << p.y;
-    EXPECT_LT(nearest, 1.5) << p.x << ", " << p.y;
-  }
+TEST(PaperLab, RoutesHaveThePapersPoseCounts) {
+  // Sec. VI-C: 22 reference poses, then 24 detection poses (at other positions: checked
+  // for every scene file in scene_files_test.cpp).
+  EXPECT_EQ(lab().route("reference").size(), 22U);
+  EXPECT_EQ(lab().route("patrol").size(), 24U);
 }
 
 TEST(PaperLab, ChangedVariantHasTheSevenChangesOfTheExperiment) {
@@ -124,48 +116,6 @@ TEST(PaperLab, ChangedVariantHasTheSevenChangesOfTheExperiment) {
   EXPECT_LE(size.x(), 0.005);
   EXPECT_NEAR(b.after->centre.z() - 0.5 * size.x(), 0.0, 1e-6);  // lies on the floor (z = 0)
   EXPECT_FALSE(b.geometric);
-}
-
-TEST(PaperLab, PatrolLightIsDarkerAndWarmer) {
-  // Sec. VI-D changes plus another illumination, so colour normalisation is exercised;
-  // "relit" has the same light and no change (false alarms from illumination alone).
-  const Lighting& ref = lab().variant("reference").lighting;
-  for (const char* name : {"changed", "relit"}) {
-    const Lighting& l = lab().variant(name).lighting;
-    EXPECT_LT(l.gain * l.tint.mean(), 0.9 * ref.gain * ref.tint.mean()) << name;
-    EXPECT_GT(l.tint.x() / l.tint.z(), 1.1 * ref.tint.x() / ref.tint.z()) << name;
-  }
-  EXPECT_TRUE(ground_truth_changes(lab(), "relit").empty());
-}
-
-TEST(PaperLab, EveryPoseIsFreeStandingInsideTheRoom) {
-  // The robot (a P3-AT, 0.63 x 0.5 m: 0.4 m half-diagonal) must fit at every pose, and
-  // floor and ceiling must be above and below it (inside the room).
-  constexpr double kRobotRadius = 0.4;
-  const World& reference = world_of("reference");
-  const World& changed = world_of("changed");
-  const auto check = [](const World& world, const std::vector<RoutePose>& route) {
-    for (std::size_t k = 0; k < route.size(); ++k) {
-      const Eigen::Vector3d p(route[k].x, route[k].y, 0.0);
-      const auto down = world.cast(p + Eigen::Vector3d(0, 0, 0.5), -Eigen::Vector3d::UnitZ(), 1.0);
-      ASSERT_TRUE(down) << "pose " << k;
-      EXPECT_NEAR(down->point.z(), 0.0, 1e-9) << "pose " << k;
-      EXPECT_EQ(world.object_name(down->object_id), "floor") << "pose " << k;
-      const auto up = world.cast(p + Eigen::Vector3d(0, 0, 0.5), Eigen::Vector3d::UnitZ(), 5.0);
-      ASSERT_TRUE(up) << "pose " << k;
-      for (const double z : {0.05, 0.3, 0.6, 0.9, 1.3}) {
-        for (int i = 0; i < 72; ++i) {
-          const double a = i * std::numbers::pi / 36.0;
-          const auto hit = world.cast(p + Eigen::Vector3d(0, 0, z),
-                                      Eigen::Vector3d(std::cos(a), std::sin(a), 0.0), kRobotRadius);
-          EXPECT_FALSE(hit) << "pose " << k << " at height " << z << " m, bearing " << 5 * i
-                            << " deg: " << world.object_name(hit ? hit->object_id : -1);
-        }
-      }
-    }
-  };
-  check(reference, lab().route("reference"));
-  check(changed, lab().route("patrol"));
 }
 
 TEST(PaperLab, HitsCarryTheObjectIdOfTheChangedObjects) {
