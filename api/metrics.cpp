@@ -122,10 +122,12 @@ std::string Metrics::render() {
   std::lock_guard lock(mutex_);
   std::string out;
   for (const auto& [name, f] : families_) {
-    out += "# HELP " + name + " " + f.help + "\n# TYPE " + name + " " + type_name(f.type) + "\n";
+    out.append("# HELP ").append(name).append(" ").append(f.help);
+    out.append("\n# TYPE ").append(name).append(" ").append(type_name(f.type)).append("\n");
     for (const auto& [labels, s] : f.series) {
       if (f.type != Type::kHistogram) {
-        out += name + label_text(labels) + " " + format_number(s.value) + "\n";
+        out.append(name).append(label_text(labels)).append(" ").append(format_number(s.value));
+        out += '\n';
         continue;
       }
       double cumulative = 0.0;

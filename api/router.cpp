@@ -2,6 +2,7 @@
 
 #include <boost/beast/http/field.hpp>
 #include <charconv>
+#include <utility>
 
 #include "api/log.hpp"
 #include "api/problem.hpp"
@@ -99,7 +100,7 @@ void Router::add(Route route) {
 
 Response error_response(const Request& req, std::exception_ptr error, std::uint64_t request_id) {
   try {
-    std::rethrow_exception(error);
+    std::rethrow_exception(std::move(error));
   } catch (const ApiError& e) {
     return problem_response(req, e);
   } catch (const storage::StorageError& e) {

@@ -12,7 +12,9 @@
 namespace patrol::storage {
 
 /// One event as the websocket stream and the webhooks carry it.
-struct Event {
+// The implicit move is noexcept (nlohmann::json's is); clang-tidy flags the copy that a
+// coroutine's by-value parameter (WebhookDispatcher::deliver) may make.
+struct Event {           // NOLINT(bugprone-exception-escape)
   std::int64_t seq = 0;  ///< strictly increasing; clients resume with ?since=seq
   std::string type;      ///< "alarm.raised", "job.progress", ...
   nlohmann::json payload;

@@ -20,7 +20,7 @@ struct Webhook {
 };
 
 /// A delivery the outbox still owes (or has made), with what it needs to send it.
-struct Delivery {
+struct Delivery {  // NOLINT(bugprone-exception-escape): as Event (event_log.hpp)
   std::int64_t id = 0;
   std::int64_t webhook_id = 0;
   std::string url;

@@ -38,7 +38,7 @@ std::filesystem::path resolve(const std::filesystem::path& root,
     p /= s;
   }
   std::error_code ec;
-  const auto real = std::filesystem::canonical(p, ec);
+  auto real = std::filesystem::canonical(p, ec);
   const auto real_root = std::filesystem::canonical(root, ec);
   if (ec || std::filesystem::is_directory(real)) throw not_found("the file");
   const auto rel = real.lexically_relative(real_root);

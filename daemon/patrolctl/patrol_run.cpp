@@ -288,6 +288,7 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
   run.fusion = fuse_detections(kept, options.fusion);
   const double fusion_s = seconds_since(t0);
   std::vector<Eigen::Vector3f> poses;
+  poses.reserve(kept.size());
   for (const ScanDetection& d : kept) poses.push_back(d.origin);
   t0 = Clock::now();
   nlohmann::json fused = to_json(run.fusion);

@@ -220,7 +220,7 @@ void apply(const YAML::Node& node, const std::string& prefix, Config& config,
            const std::string& origin) {
   for (const auto& item : node) {
     const std::string name = item.first.as<std::string>();
-    const std::string key = prefix.empty() ? name : prefix + "." + name;
+    const std::string key = prefix.empty() ? name : std::string(prefix).append(".").append(name);
     const auto& table = setters();
     const auto it = table.find(key);
     if (it != table.end()) {

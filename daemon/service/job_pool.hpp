@@ -94,7 +94,7 @@ class JobPool : public api::JobService {
  private:
   friend class JobContext;
   struct Pending {
-    std::int64_t id;
+    std::int64_t id = 0;
     std::string kind;
     Work work;
     std::shared_ptr<std::atomic<bool>> cancel;

@@ -31,7 +31,8 @@ struct DispatcherParams {
   double backoff_max_s = 3600.0;   ///< never wait longer; retrying never stops (at least once)
   /// How often to look for due deliveries when nobody calls wake(), milliseconds.
   std::chrono::milliseconds idle_poll{1000};
-  std::size_t max_response_bytes = 64 * 1024;  ///< a receiver's answer is read only this far
+  std::size_t max_response_bytes =
+      std::size_t{64} * 1024;  ///< a receiver's answer is read only this far
 };
 
 /// Sends the outbox's due deliveries as signed POSTs (Standard Webhooks headers) and
