@@ -32,8 +32,10 @@ using Lanes = std::array<float, kLaneCount>;
 
 // One side (spatial or colour) of a Gaussian in the form the query wants: the mean, the
 // principal axes as rows (ascending eigenvalues), 1/eigenvalue and the support
-// half-width per axis (see ScoreDistance). Stored as kValues consecutive packets, each
-// value repeated across the lanes.
+// half-width per axis (see ScoreDistance). Stored as kValues consecutive floats, which the
+// kernel broadcasts: repeating each value across the SIMD width would save the broadcast
+// but make the tables 4-8x larger (576 bytes per Gaussian with SSE), which costs more in
+// cache misses and, on every build, in page faults on the fresh memory.
 enum Value : std::size_t {
   kMean = 0,        // 3 values
   kAxes = 3,        // 9 values, row-major
@@ -41,7 +43,7 @@ enum Value : std::size_t {
   kHalfWidth = 15,  // 3 values
   kValues = 18,
 };
-constexpr std::size_t kStride = kValues * kLaneCount;  // floats per component
+constexpr std::size_t kStride = kValues;  // floats per component
 
 // What a cell's pruning bound needs of a component (ColourNdt::cell_bounds_).
 struct Extent {
@@ -49,22 +51,14 @@ struct Extent {
   double lambda_max = 0.0;
 };
 
-// Appends every value of `v` repeated across the SIMD width: one resize, then plain
-// stores (an insert per value costs a call and a capacity check each).
 template <std::size_t kN>
-void append_replicated(const std::array<float, kN>& v,
-                       std::vector<float, Eigen::aligned_allocator<float>>& out) {
-  const std::size_t at = out.size();
-  out.resize(at + kN * kLaneCount);
-  float* dst = out.data() + at;
-  for (float x : v) {
-    for (std::size_t l = 0; l < kLaneCount; ++l) *dst++ = x;
-  }
+void append(const std::array<float, kN>& v, std::vector<float>& out) {
+  out.insert(out.end(), v.begin(), v.end());
 }
 
 Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
                         double floor_variance, double max_ratio,
-                        std::vector<float, Eigen::aligned_allocator<float>>& out) {
+                        std::vector<float>& out) {
   // Decomposed in double: the thin axis of a plane is ~1e-4 of the others. The closed
   // form for 3x3 is ~10x faster than the iterative solver and, in double, accurate to
   // far below the noise floor.
@@ -94,12 +88,12 @@ Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
     v[kHalfWidth + u] = h[k];
     for (int l = 0; l < 3; ++l) v[kAxes + 3 * u + static_cast<std::size_t>(l)] = axes(k, l);
   }
-  append_replicated(v, out);
+  append(v, out);
   // The support box |axes y| <= h, seen along the world axes.
   return {es.eigenvectors().cwiseAbs() * h.cast<double>(), lambda.maxCoeff()};
 }
 
-// Per cell with Gaussians, kCellValues packets: an axis-aligned box holding the support
+// Per cell with Gaussians, kCellValues floats: an axis-aligned box holding the support
 // of every spatial Gaussian of the cell, and 1 / the largest spatial eigenvalue among them.
 enum CellValue : std::size_t {
   kBoxLow = 0,   // 3 values
@@ -107,7 +101,7 @@ enum CellValue : std::size_t {
   kInvLambdaMax = 6,
   kCellValues = 7,
 };
-constexpr std::size_t kCellStride = kCellValues * kLaneCount;
+constexpr std::size_t kCellStride = kCellValues;
 
 }  // namespace
 
@@ -151,7 +145,7 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
     }
     // Rounded down, so that the bound stays a bound.
     v[kInvLambdaMax] = std::nextafter(static_cast<float>(1.0 / lambda_max), 0.0F);
-    append_replicated(v, cell_bounds_);
+    append(v, cell_bounds_);
   };
   // Within a cell, the query form holds the Gaussians by descending point count: the
   // query stops once every point of a batch is explained (score_batch), and the
@@ -228,7 +222,7 @@ std::optional<Eigen::AlignedBox3f> ColourNdt::bounds() const {
 namespace {
 
 EIGEN_STRONG_INLINE Packet at(const float* component, std::size_t value) {
-  return ei::pload<Packet>(component + value * kLaneCount);
+  return ei::pset1<Packet>(component[value]);
 }
 
 // One term of the squared distance of ScoreDistance per lane, along principal axis k,

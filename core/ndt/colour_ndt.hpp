@@ -158,13 +158,12 @@ class ColourNdt {
   NdtParams params_;
   std::vector<NdtGaussian> gaussians_;
   // The query's form of each Gaussian's spatial and colour parts (colour_ndt.cpp,
-  // Component), every value repeated across the SIMD width so that the kernel loads
-  // instead of broadcasting; colour only meaningful where coloured_.
-  std::vector<float, Eigen::aligned_allocator<float>> spatial_lanes_;
-  std::vector<float, Eigen::aligned_allocator<float>> colour_lanes_;
+  // Value); colour only meaningful where coloured_.
+  std::vector<float> spatial_lanes_;
+  std::vector<float> colour_lanes_;
   std::vector<std::uint8_t> coloured_;
   // Per cell, a box around its Gaussians' supports for pruning whole neighbour cells.
-  std::vector<float, Eigen::aligned_allocator<float>> cell_bounds_;
+  std::vector<float> cell_bounds_;
   ndt_detail::FlatCellMap<CellRange> cells_;
   std::size_t cell_count_ = 0;
   bool has_colour_ = false;

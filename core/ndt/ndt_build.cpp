@@ -478,7 +478,6 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
   // Cells with at least min_points get Gaussians (Sec. IV). Most need no split: their
   // Gaussian comes from the sums. The points of those that split are gathered, each
   // cell's together and in cloud order, for the recursion.
-  std::vector<Moments> moments(cells.size());
   std::vector<std::size_t> gathered_at(cells.size(), kNotGathered);
   std::vector<std::uint32_t> model_cells;
   std::size_t gathered = 0;
@@ -492,8 +491,9 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
         continue;
       }
       model_cells.push_back(id);
-      moments[id] = moments_of(sums[id], corners[id]);
-      if (probe.splits(moments[id])) {
+      // Not kept: the tasks recompute them (a few divisions) cheaper than a table of
+      // them costs in page faults.
+      if (probe.splits(moments_of(sums[id], corners[id]))) {
         gathered_at[id] = gathered;
         gathered += static_cast<std::size_t>(sums[id].position.n);
       }
@@ -528,7 +528,7 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
   {
     std::size_t points_in_task = 0;
     for (std::size_t k = 0; k < model_cells.size(); ++k) {
-      points_in_task += moments[model_cells[k]].count;
+      points_in_task += static_cast<std::size_t>(sums[model_cells[k]].position.n);
       if (points_in_task >= kChunk && k + 1 < model_cells.size()) {
         task_start.push_back(k + 1);
         points_in_task = 0;
@@ -544,10 +544,10 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
     for (std::size_t k = task_start[t]; k < task_start[t + 1]; ++k) {
       const std::uint32_t id = model_cells[k];
       if (gathered_at[id] == kNotGathered) {
-        fitter.emit(moments[id], cells[id]);
+        fitter.emit(moments_of(sums[id], corners[id]), cells[id]);
       } else {
         std::uint32_t* begin = order.get() + gathered_at[id];
-        fitter.fit(begin, begin + moments[id].count, cells[id], corners[id], sums[id], 0);
+        fitter.fit(begin, begin + sums[id].position.n, cells[id], corners[id], sums[id], 0);
       }
     }
   });
