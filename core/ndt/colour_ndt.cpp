@@ -57,8 +57,7 @@ void append(const std::array<float, kN>& v, std::vector<float>& out) {
 }
 
 Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
-                        double floor_variance, double max_ratio,
-                        std::vector<float>& out) {
+                        double floor_variance, double max_ratio, std::vector<float>& out) {
   // Decomposed in double: the thin axis of a plane is ~1e-4 of the others. The closed
   // form for 3x3 is ~10x faster than the iterative solver and, in double, accurate to
   // far below the noise floor.
