@@ -75,7 +75,7 @@ DepthInterpolator::DepthInterpolator(std::vector<RangePixel> readings, cv::Mat b
   for (std::size_t i = 0; i < readings_.size(); ++i) {
     const int gx = static_cast<int>((readings_[i].px.x() - grid_x0_) / grid_cell_);
     const int gy = static_cast<int>((readings_[i].px.y() - grid_y0_) / grid_cell_);
-    grid_[static_cast<std::size_t>(gy * grid_w_ + gx)].push_back(static_cast<int>(i));
+    grid_[cell_index(gx, gy)].push_back(static_cast<int>(i));
   }
 }
 
@@ -93,7 +93,7 @@ std::vector<int> DepthInterpolator::candidates_near(const Eigen::Vector2d& px,
   const double r2 = radius * radius;
   for (int gy = gy0; gy <= gy1; ++gy) {
     for (int gx = gx0; gx <= gx1; ++gx) {
-      for (const int i : grid_[static_cast<std::size_t>(gy * grid_w_ + gx)]) {
+      for (const int i : grid_[cell_index(gx, gy)]) {
         if ((readings_[static_cast<std::size_t>(i)].px - px).squaredNorm() <= r2) {
           out.push_back(i);
         }

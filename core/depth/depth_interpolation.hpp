@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <opencv2/core/mat.hpp>
 #include <optional>
 #include <vector>
@@ -70,6 +71,11 @@ class DepthInterpolator {
   std::vector<int> candidates_near(const Eigen::Vector2d& px, double radius) const;
   Eigen::Vector3d colour_at(const Eigen::Vector2d& px) const;
   double colour_variance(const std::vector<Eigen::Vector2d>& polygon) const;
+  // The grid_ entry of bucket (gx, gy), both in range; widened before multiplying.
+  std::size_t cell_index(int gx, int gy) const {
+    return static_cast<std::size_t>(gy) * static_cast<std::size_t>(grid_w_) +
+           static_cast<std::size_t>(gx);
+  }
 
   std::vector<RangePixel> readings_;
   cv::Mat bgr_;

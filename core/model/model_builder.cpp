@@ -6,8 +6,7 @@
 
 namespace patrol {
 
-ReferenceModelBuilder::ReferenceModelBuilder(ModelBuildParams params)
-    : params_(std::move(params)) {}
+ReferenceModelBuilder::ReferenceModelBuilder(ModelBuildParams params) : params_(params) {}
 
 TourStep ReferenceModelBuilder::add(const Scan& scan) {
   return add(scan, extract_features(scan, params_.features));

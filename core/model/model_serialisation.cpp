@@ -354,7 +354,7 @@ ReferenceModel deserialise_model(std::span<const std::uint8_t> bytes) {
     } catch (const NdtFormatError& e) {
       invalid(std::string("NDT: ") + e.what());
     }
-    return ReferenceModel(std::move(settings), std::move(info), std::move(scans), std::move(ndt));
+    return ReferenceModel(settings, std::move(info), std::move(scans), std::move(ndt));
   });
 }
 

@@ -17,7 +17,7 @@ std::vector<cv::Mat> descriptor_blocks(const std::vector<ReferenceScan>& scans) 
 
 ReferenceModel::ReferenceModel(ModelSettings settings, std::vector<ModelScanInfo> info,
                                std::vector<ReferenceScan> scans, ColourNdt ndt)
-    : settings_(std::move(settings)),
+    : settings_(settings),
       info_(std::move(info)),
       scans_(std::move(scans)),
       ndt_(std::move(ndt)),

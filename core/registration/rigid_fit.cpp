@@ -28,7 +28,7 @@ std::optional<Transform> fit_rigid(std::span<const Eigen::Vector3d> src,
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
   for (std::size_t i = 0; i < src.size(); ++i) H += (src[i] - cs) * (dst[i] - cd).transpose();
   const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Eigen::Vector3d s = svd.singularValues();
+  const Eigen::Vector3d& s = svd.singularValues();
   // Collinear (or coincident) points leave the rotation about their line undetermined.
   if (!(s(0) > 0.0) || s(1) <= 1e-9 * s(0)) return std::nullopt;
   // Reflection case (Arun Sec. IV, Umeyama 1991): when det(V U^T) = -1 the least-squares

@@ -73,10 +73,11 @@ void read_fields(ByteReader& rd, PointCloud& c, const std::string& who) {
   for (std::uint32_t k = 0; k < n; ++k) {
     const std::string name = rd.str();
     if (name.empty() || c.field(name) != nullptr) {
-      throw InvalidBytes(who + ": field name empty or repeated (\"" + name + "\")");
+      throw InvalidBytes(
+          std::string(who).append(": field name empty or repeated (\"").append(name).append("\")"));
     }
     if (c.size() > rd.remaining() / 4)
-      throw InvalidBytes(who + ": field \"" + name + "\" truncated");
+      throw InvalidBytes(std::string(who).append(": field \"").append(name).append("\" truncated"));
     ScalarField& f = c.add_field(name);
     for (float& v : f.values) v = rd.f32();
   }

@@ -5,6 +5,7 @@ patrol_unit_test(test_pinhole_camera camera/pinhole_camera_test.cpp LIBS patrol_
 patrol_unit_test(test_ndt_build ndt/ndt_build_test.cpp LIBS patrol_core Threads::Threads)
 patrol_unit_test(test_colour_ndt ndt/colour_ndt_test.cpp LIBS patrol_core)
 patrol_unit_test(test_ndt_serialisation ndt/ndt_serialisation_test.cpp LIBS patrol_core Boost::headers)
+patrol_unit_test(test_ndt_query_reference ndt/ndt_query_reference_test.cpp LIBS patrol_core)
 patrol_unit_test(test_depth_interpolation depth/depth_interpolation_test.cpp LIBS patrol_core)
 patrol_unit_test(test_rigid_fit registration/rigid_fit_test.cpp LIBS patrol_core)
 patrol_unit_test(test_matching registration/matching_test.cpp LIBS patrol_core)
