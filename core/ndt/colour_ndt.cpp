@@ -482,13 +482,15 @@ namespace {
 struct Location {
   CellIndex cell;
   int corner = 0;
-  bool valid = false;
-  bool same(const Location& o) const {
-    return valid && o.valid && cell == o.cell && corner == o.corner;
-  }
+  std::uint64_t key = ndt_detail::kEmptyKey;  // pack(cell); kEmptyKey: no valid cell
+  bool valid() const { return key != ndt_detail::kEmptyKey; }
+  // One comparison of the packed key instead of three of the coordinates and a flag:
+  // this runs once per point.
+  bool same(const Location& o) const { return key == o.key && corner == o.corner && valid(); }
 };
 
-// `corner` only when asked for (NeighbourCandidates::kNearCorner), else 0.
+// `corner` only when asked for (NeighbourCandidates::kNearCorner), else 0. Invalid for
+// non-finite or out-of-range coordinates.
 [[gnu::always_inline]] inline Location locate(const Eigen::Vector3f& p, float inv_cell_size,
                                               bool corner) {
   const Eigen::Vector3f q = p * inv_cell_size;
@@ -506,7 +508,7 @@ struct Location {
                             static_cast<float>(l.cell.z));
     l.corner = (frac.x() >= 0.5F ? 1 : 0) | (frac.y() >= 0.5F ? 2 : 0) | (frac.z() >= 0.5F ? 4 : 0);
   }
-  l.valid = true;
+  l.key = pack(l.cell);
   return l;
 }
 
@@ -519,7 +521,7 @@ NdtPointScore ColourNdt::score(const Eigen::Vector3f& p, const Rgb* colour,
   }
   // The batch kernel with one lane used, so that a point scores bit for bit as in query().
   const Location l = locate(p, inv_cell_size_, q.neighbours == NeighbourCandidates::kNearCorner);
-  if (!l.valid) return {};
+  if (!l.valid()) return {};
   Candidates cand;
   gather(l.cell, l.corner, q.neighbours, cand);
   if (cand.count == 0) return {};
@@ -569,13 +571,15 @@ void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t la
   };
   for (std::size_t i = first; i < last; ++i) {
     const Eigen::Vector3f& p = cloud.positions[i];
-    if (!p.allFinite()) {
-      write(i, {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint});
-      continue;
-    }
+    // locate() rejects non-finite coordinates too; which of the two it was is only asked
+    // of the rare rejected point.
     const Location l = locate(p, inv_cell_size_, by_corner);
-    if (!l.valid) {
-      write(i, {});
+    if (!l.valid()) [[unlikely]] {
+      if (p.allFinite()) {
+        write(i, {});
+      } else {
+        write(i, {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint});
+      }
       continue;
     }
     if (!l.same(slots[hit].location)) {

@@ -226,6 +226,14 @@ class CellFitter {
   }
   bool wants_colour_split(const Moments& m) const {
     if (!use_colour_ || !params_.colour_split || m.colour_count < params_.min_points) return false;
+    // No eigenvalue of a symmetric matrix exceeds its Frobenius norm in magnitude: below
+    // the threshold there, the answer is no without the eigensolver (most cells: camera
+    // noise alone gives a norm of ~16 RGB^2 against 100 for a deviation of 10).
+    const double bound = m.colour_cov.norm();
+    const double t = params_.colour_split_threshold;
+    if (params_.colour_split_criterion == SplitCriterion::kVariance ? bound <= t : bound <= t * t) {
+      return false;
+    }
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
     es.computeDirect(m.colour_cov, Eigen::EigenvaluesOnly);
     return largest(es.eigenvalues(), params_.colour_split_criterion) >
@@ -357,6 +365,13 @@ struct Chunk {
 void bin(const PointCloud& cloud, std::size_t first, std::size_t last, double cell_size,
          bool use_colour, Chunk& chunk, std::uint16_t* local) {
   const auto inv_cell = static_cast<float>(1.0 / cell_size);
+  // A chunk of scan points covers a few hundred cells: reserved so that they rarely grow
+  // (growth copies every Sums, and its fresh pages fault).
+  constexpr std::size_t kExpectedCells = 1024;
+  chunk.keys.reserve(kExpectedCells);
+  chunk.cells.reserve(kExpectedCells);
+  chunk.corners.reserve(kExpectedCells);
+  chunk.sums.reserve(kExpectedCells);
   // Consecutive points mostly share a cell, or alternate between two (a floor at z = 0).
   std::uint64_t key0 = ndt_detail::kEmptyKey;
   std::uint64_t key1 = ndt_detail::kEmptyKey;
@@ -449,6 +464,14 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
   std::vector<CellIndex> cells;
   std::vector<Eigen::Vector3d> corners;
   std::vector<Sums> sums;
+  // Reserved for the most cells there can be (each chunk's all new): growing instead
+  // would copy every Sums and touch fresh pages at each doubling; reserved pages that
+  // are never used are never touched.
+  std::size_t local_cells = 0;
+  for (const Chunk& chunk : chunks) local_cells += chunk.keys.size();
+  cells.reserve(local_cells);
+  corners.reserve(local_cells);
+  sums.reserve(local_cells);
   for (Chunk& chunk : chunks) {
     stats.skipped_non_finite += chunk.non_finite;
     stats.skipped_out_of_range += chunk.out_of_range;
