@@ -32,8 +32,10 @@ using Lanes = std::array<float, kLaneCount>;
 
 // One side (spatial or colour) of a Gaussian in the form the query wants: the mean, the
 // principal axes as rows (ascending eigenvalues), 1/eigenvalue and the support
-// half-width per axis (see ScoreDistance). Stored as kValues consecutive packets, each
-// value repeated across the lanes.
+// half-width per axis (see ScoreDistance). Stored as kValues consecutive floats, which the
+// kernel broadcasts: repeating each value across the SIMD width would save the broadcast
+// but make the tables 4-8x larger (576 bytes per Gaussian with SSE), which costs more in
+// cache misses and, on every build, in page faults on the fresh memory.
 enum Value : std::size_t {
   kMean = 0,        // 3 values
   kAxes = 3,        // 9 values, row-major
@@ -41,7 +43,7 @@ enum Value : std::size_t {
   kHalfWidth = 15,  // 3 values
   kValues = 18,
 };
-constexpr std::size_t kStride = kValues * kLaneCount;  // floats per component
+constexpr std::size_t kStride = kValues;  // floats per component
 
 // What a cell's pruning bound needs of a component (ColourNdt::cell_bounds_).
 struct Extent {
@@ -49,22 +51,13 @@ struct Extent {
   double lambda_max = 0.0;
 };
 
-// Appends every value of `v` repeated across the SIMD width: one resize, then plain
-// stores (an insert per value costs a call and a capacity check each).
 template <std::size_t kN>
-void append_replicated(const std::array<float, kN>& v,
-                       std::vector<float, Eigen::aligned_allocator<float>>& out) {
-  const std::size_t at = out.size();
-  out.resize(at + kN * kLaneCount);
-  float* dst = out.data() + at;
-  for (float x : v) {
-    for (std::size_t l = 0; l < kLaneCount; ++l) *dst++ = x;
-  }
+void append(const std::array<float, kN>& v, std::vector<float>& out) {
+  out.insert(out.end(), v.begin(), v.end());
 }
 
 Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
-                        double floor_variance, double max_ratio,
-                        std::vector<float, Eigen::aligned_allocator<float>>& out) {
+                        double floor_variance, double max_ratio, std::vector<float>& out) {
   // Decomposed in double: the thin axis of a plane is ~1e-4 of the others. The closed
   // form for 3x3 is ~10x faster than the iterative solver and, in double, accurate to
   // far below the noise floor.
@@ -94,12 +87,12 @@ Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
     v[kHalfWidth + u] = h[k];
     for (int l = 0; l < 3; ++l) v[kAxes + 3 * u + static_cast<std::size_t>(l)] = axes(k, l);
   }
-  append_replicated(v, out);
+  append(v, out);
   // The support box |axes y| <= h, seen along the world axes.
   return {es.eigenvectors().cwiseAbs() * h.cast<double>(), lambda.maxCoeff()};
 }
 
-// Per cell with Gaussians, kCellValues packets: an axis-aligned box holding the support
+// Per cell with Gaussians, kCellValues floats: an axis-aligned box holding the support
 // of every spatial Gaussian of the cell, and 1 / the largest spatial eigenvalue among them.
 enum CellValue : std::size_t {
   kBoxLow = 0,   // 3 values
@@ -107,7 +100,7 @@ enum CellValue : std::size_t {
   kInvLambdaMax = 6,
   kCellValues = 7,
 };
-constexpr std::size_t kCellStride = kCellValues * kLaneCount;
+constexpr std::size_t kCellStride = kCellValues;
 
 }  // namespace
 
@@ -151,7 +144,7 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
     }
     // Rounded down, so that the bound stays a bound.
     v[kInvLambdaMax] = std::nextafter(static_cast<float>(1.0 / lambda_max), 0.0F);
-    append_replicated(v, cell_bounds_);
+    append(v, cell_bounds_);
   };
   // Within a cell, the query form holds the Gaussians by descending point count: the
   // query stops once every point of a batch is explained (score_batch), and the
@@ -228,7 +221,7 @@ std::optional<Eigen::AlignedBox3f> ColourNdt::bounds() const {
 namespace {
 
 EIGEN_STRONG_INLINE Packet at(const float* component, std::size_t value) {
-  return ei::pload<Packet>(component + value * kLaneCount);
+  return ei::pset1<Packet>(component[value]);
 }
 
 // One term of the squared distance of ScoreDistance per lane, along principal axis k,
@@ -489,13 +482,15 @@ namespace {
 struct Location {
   CellIndex cell;
   int corner = 0;
-  bool valid = false;
-  bool same(const Location& o) const {
-    return valid && o.valid && cell == o.cell && corner == o.corner;
-  }
+  std::uint64_t key = ndt_detail::kEmptyKey;  // pack(cell); kEmptyKey: no valid cell
+  bool valid() const { return key != ndt_detail::kEmptyKey; }
+  // One comparison of the packed key instead of three of the coordinates and a flag:
+  // this runs once per point.
+  bool same(const Location& o) const { return key == o.key && corner == o.corner && valid(); }
 };
 
-// `corner` only when asked for (NeighbourCandidates::kNearCorner), else 0.
+// `corner` only when asked for (NeighbourCandidates::kNearCorner), else 0. Invalid for
+// non-finite or out-of-range coordinates.
 [[gnu::always_inline]] inline Location locate(const Eigen::Vector3f& p, float inv_cell_size,
                                               bool corner) {
   const Eigen::Vector3f q = p * inv_cell_size;
@@ -513,7 +508,7 @@ struct Location {
                             static_cast<float>(l.cell.z));
     l.corner = (frac.x() >= 0.5F ? 1 : 0) | (frac.y() >= 0.5F ? 2 : 0) | (frac.z() >= 0.5F ? 4 : 0);
   }
-  l.valid = true;
+  l.key = pack(l.cell);
   return l;
 }
 
@@ -526,7 +521,7 @@ NdtPointScore ColourNdt::score(const Eigen::Vector3f& p, const Rgb* colour,
   }
   // The batch kernel with one lane used, so that a point scores bit for bit as in query().
   const Location l = locate(p, inv_cell_size_, q.neighbours == NeighbourCandidates::kNearCorner);
-  if (!l.valid) return {};
+  if (!l.valid()) return {};
   Candidates cand;
   gather(l.cell, l.corner, q.neighbours, cand);
   if (cand.count == 0) return {};
@@ -576,13 +571,15 @@ void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t la
   };
   for (std::size_t i = first; i < last; ++i) {
     const Eigen::Vector3f& p = cloud.positions[i];
-    if (!p.allFinite()) {
-      write(i, {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint});
-      continue;
-    }
+    // locate() rejects non-finite coordinates too; which of the two it was is only asked
+    // of the rare rejected point.
     const Location l = locate(p, inv_cell_size_, by_corner);
-    if (!l.valid) {
-      write(i, {});
+    if (!l.valid()) [[unlikely]] {
+      if (p.allFinite()) {
+        write(i, {});
+      } else {
+        write(i, {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint});
+      }
       continue;
     }
     if (!l.same(slots[hit].location)) {
