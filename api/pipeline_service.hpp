@@ -5,6 +5,8 @@
 // (daemon/service/pipeline.hpp); operations that take time return a job id (or throw
 // QueueFull), user errors are ApiErrors thrown here with the field they concern.
 
+#include <Eigen/Geometry>
+#include <cstddef>
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -51,9 +53,17 @@ class PipelineService {
   /// (one job).
   virtual std::int64_t teach_route(std::int64_t model_id, const RouteInput& route,
                                    const Principal& by) = 0;
-  /// Binary little-endian PLY of the model's points, voxel-decimated to `voxel_m` (> 0).
+  /// Binary little-endian PLY of the model's points, voxel-decimated to `voxel_m` (> 0),
+  /// then evenly subsampled to at most `max_points` points.
   virtual std::optional<std::string> model_cloud_ply(std::int64_t model_id,
-                                                     std::optional<double> voxel_m) = 0;
+                                                     std::optional<double> voxel_m,
+                                                     std::optional<std::size_t> max_points) = 0;
+  /// GET /models/{id}/ndt: the model's Gaussians whose mean lies in `bbox` (model frame),
+  /// at most `limit` of them (evenly subsampled when more match): {items, matched,
+  /// truncated}. nullopt for an unknown model.
+  virtual std::optional<nlohmann::json> model_ndt(std::int64_t model_id,
+                                                  const Eigen::AlignedBox3d& bbox,
+                                                  std::size_t limit) = 0;
 
   // Patrol: POST /patrols, GET /patrols/{id}, POST /patrols/{id}/scans,
   // POST /patrols/{id}/finish, POST /patrols/{id}/run (simulation only).

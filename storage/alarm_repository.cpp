@@ -12,7 +12,8 @@ namespace {
 
 constexpr const char* kColumns =
     "id, model_id, patrol_id, region_id, kind, x, y, z, size_m, score, state, raised_at, "
-    "acknowledged_by, acknowledged_at, resolved_by, resolved_at, note";
+    "acknowledged_by, acknowledged_at, resolved_by, resolved_at, note, "
+    "(SELECT json_extract(r.region_json, '$.box') FROM regions r WHERE r.id = alarms.region_id)";
 
 AlarmState parse_state(const std::string& s) {
   if (s == "open") return AlarmState::kOpen;
@@ -37,6 +38,9 @@ Alarm read_alarm(SQLite::Statement& q) {
   a.resolved_by = optional_string(q.getColumn(14));
   a.resolved_at = optional_double(q.getColumn(15));
   a.note = optional_string(q.getColumn(16));
+  if (const auto box = optional_string(q.getColumn(17))) {
+    a.box = box_from_json(nlohmann::json::parse(*box, nullptr, false));
+  }
   return a;
 }
 
@@ -80,6 +84,7 @@ nlohmann::json to_json(const Alarm& a) {
   put("resolved_by", a.resolved_by);
   put("resolved_at", a.resolved_at);
   put("note", a.note);
+  j["box"] = a.box ? patrol::to_json(*a.box) : nlohmann::json(nullptr);
   return j;
 }
 

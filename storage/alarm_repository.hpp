@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "core/detection/oriented_box.hpp"
 #include "storage/database.hpp"
 #include "storage/event_log.hpp"
 #include "storage/page.hpp"
@@ -31,6 +32,9 @@ struct Alarm {
   std::optional<std::string> resolved_by;
   std::optional<double> resolved_at;
   std::optional<std::string> note;
+  /// The oriented box of its region (model frame), read from the region when the alarm
+  /// has one; not stored with the alarm.
+  std::optional<OrientedBox> box;
 };
 
 struct RaiseResult {

@@ -1,5 +1,6 @@
 // The teach / patrol pipeline: /api/v1/models..., /api/v1/patrols..., /api/v1/detections...,
 // alarm evidence images, and the simulated world (/api/v1/sim/...).
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -19,6 +20,42 @@ constexpr std::size_t kMaxNameBytes = 200;
 constexpr std::size_t kMaxRoutePoses = 1000;
 /// Coordinates beyond this are not a robot's pose on any premises, metres.
 constexpr double kMaxCoordinateM = 1e5;
+
+/// GET /models/{id}/cloud?max_points: a 3D view's worth, not a model's raw millions.
+constexpr std::int64_t kMaxCloudPoints = 5'000'000;
+/// GET /models/{id}/ndt?limit: the Gaussians of one region, each drawn as an ellipsoid.
+constexpr std::int64_t kDefaultNdtGaussians = 500;
+constexpr std::int64_t kMaxNdtGaussians = 5000;
+
+/// ?bbox=minx,miny,minz,maxx,maxy,maxz (model frame, metres), required: six finite
+/// numbers within +-1e5, each minimum at most its maximum.
+Eigen::AlignedBox3d parse_bbox(const Target& target) {
+  const auto it = target.query.find("bbox");
+  const auto fail = [](const std::string& why) {
+    return std::move(
+        bad_request("query parameter 'bbox' must be minx,miny,minz,maxx,maxy,maxz in metres: " +
+                    why)
+            .with("parameter", "bbox"));
+  };
+  if (it == target.query.end()) throw fail("it is missing");
+  std::array<double, 6> v{};
+  const char* p = it->second.c_str();
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    char* end = nullptr;
+    v[k] = std::strtod(p, &end);
+    if (end == p) throw fail("'" + it->second + "' does not have six numbers");
+    if (!std::isfinite(v[k]) || std::abs(v[k]) > kMaxCoordinateM) {
+      throw fail("each number must be finite and within +-1e5");
+    }
+    const char expected = k + 1 < v.size() ? ',' : '\0';
+    if (*end != expected) throw fail("'" + it->second + "' is not six comma-separated numbers");
+    p = end + 1;
+  }
+  const Eigen::Vector3d lo(v[0], v[1], v[2]);
+  const Eigen::Vector3d hi(v[3], v[4], v[5]);
+  if ((lo.array() > hi.array()).any()) throw fail("a minimum is above its maximum");
+  return {lo, hi};
+}
 
 PipelineService& pipeline(RouteDeps& deps) {
   if (deps.pipeline == nullptr) {
@@ -204,10 +241,24 @@ void add_pipeline_routes(Router& router, RouteDeps& deps) {
            }
            voxel = v;
          }
-         auto ply = pipeline(deps).model_cloud_ply(id, voxel);
+         std::optional<std::size_t> max_points;
+         if (const auto n = query_int(c.target, "max_points", 1, kMaxCloudPoints)) {
+           max_points = static_cast<std::size_t>(*n);
+         }
+         auto ply = pipeline(deps).model_cloud_ply(id, voxel, max_points);
          if (!ply) throw not_found("model " + std::to_string(id));
          return binary(c.request, std::move(*ply), "application/vnd.ply");
        }});
+
+  router.add({http::verb::get, "/api/v1/models/{id}/ndt", Role::kViewer, [&deps](RouteContext& c) {
+                const std::int64_t id = c.id("id", "model");
+                const Eigen::AlignedBox3d bbox = parse_bbox(c.target);
+                const auto limit = query_int(c.target, "limit", 1, kMaxNdtGaussians);
+                auto j = pipeline(deps).model_ndt(
+                    id, bbox, static_cast<std::size_t>(limit.value_or(kDefaultNdtGaussians)));
+                if (!j) throw not_found("model " + std::to_string(id));
+                return json_response(c.request, http::status::ok, *j);
+              }});
 
   // ------------------------------------------------------------ patrols
   router.add({http::verb::post, "/api/v1/patrols", Role::kOperator, [&deps](RouteContext& c) {

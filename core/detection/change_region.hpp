@@ -14,6 +14,8 @@
 #include <string_view>
 #include <vector>
 
+#include "core/detection/oriented_box.hpp"
+
 namespace patrol {
 
 /// The outcome for one current point; the numbers are the difference cloud's
@@ -40,26 +42,6 @@ enum class RegionKind : std::uint8_t {
 };
 inline constexpr int kRegionKindCount = 3;
 std::string_view to_string(RegionKind kind);
-
-/// A box with arbitrary orientation: centre + axes (columns, right-handed, unit) * half
-/// extents.
-struct OrientedBox {
-  Eigen::Vector3f centre = Eigen::Vector3f::Zero();
-  Eigen::Matrix3f axes = Eigen::Matrix3f::Identity();  ///< columns: largest extent first
-  Eigen::Vector3f half_extents = Eigen::Vector3f::Zero();
-
-  /// The eight corners.
-  std::array<Eigen::Vector3f, 8> corners() const;
-  bool contains(const Eigen::Vector3f& p, float margin = 0.0F) const;
-  /// Full edge lengths, largest first.
-  Eigen::Vector3f size() const { return 2.0F * half_extents; }
-};
-
-/// The box of `points`: centre and axes by principal component analysis (the axes are
-/// the eigenvectors of the covariance, largest first), extents the points' span along
-/// each. Fewer than 3 points, or collinear ones, still give a valid (thin) box; an empty
-/// span gives a zero box.
-OrientedBox oriented_box(std::span<const Eigen::Vector3f> points);
 
 /// One crop of one image that shows a region.
 struct ImageCrop {

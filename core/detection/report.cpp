@@ -1,6 +1,7 @@
 #include "core/detection/report.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -71,12 +72,63 @@ PointCloud difference_cloud(const ScanDetection& d, bool with_disappeared) {
   return out;
 }
 
-json to_json(const ChangeRegion& r) {
+json to_json(const OrientedBox& b) {
   json axes = json::array();
-  for (int k = 0; k < 3; ++k) axes.push_back(vec(r.box.axes.col(k)));
+  for (int k = 0; k < 3; ++k) axes.push_back(vec(b.axes.col(k)));
+  json rotation = json::array();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) rotation.push_back(b.axes(r, c));
+  }
+  Eigen::Quaternionf q(b.axes);
+  q.normalize();
+  if (q.w() < 0.0F) q.coeffs() = -q.coeffs();  // one of the two spellings of a rotation
+  return {{"centre", vec(b.centre)},        {"half_extents", vec(b.half_extents)},
+          {"size", vec(b.size())},          {"axes", axes},
+          {"rotation_row_major", rotation}, {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}}};
+}
+
+std::optional<OrientedBox> box_from_json(const json& j) {
+  const auto vector3 = [](const json& v) -> std::optional<Eigen::Vector3f> {
+    if (!v.is_array() || v.size() != 3) return std::nullopt;
+    Eigen::Vector3f out;
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (!v[k].is_number()) return std::nullopt;
+      out[static_cast<Eigen::Index>(k)] = v[k].get<float>();
+    }
+    return out;
+  };
+  if (!j.is_object()) return std::nullopt;
+  OrientedBox b;
+  const auto centre = vector3(j.value("centre", json()));
+  if (!centre) return std::nullopt;
+  b.centre = *centre;
+  if (const auto h = vector3(j.value("half_extents", json()))) {
+    b.half_extents = *h;
+  } else if (const auto s = vector3(j.value("size", json()))) {
+    b.half_extents = 0.5F * *s;
+  } else {
+    return std::nullopt;
+  }
+  const json axes = j.value("axes", json());
+  if (!axes.is_array() || axes.size() != 3) return std::nullopt;
+  for (std::size_t k = 0; k < 3; ++k) {
+    const auto a = vector3(axes[k]);
+    if (!a) return std::nullopt;
+    b.axes.col(static_cast<Eigen::Index>(k)) = *a;
+  }
+  // Stored boxes are written by to_json from a rotation; anything else is not one.
+  constexpr float kRotationTolerance = 1e-3F;  // float round trip through JSON text
+  if (!(b.axes.transpose() * b.axes).isIdentity(kRotationTolerance) ||
+      std::abs(b.axes.determinant() - 1.0F) > kRotationTolerance) {
+    return std::nullopt;
+  }
+  return b;
+}
+
+json to_json(const ChangeRegion& r) {
   return {{"kind", std::string(to_string(r.kind))},
           {"centroid", vec(r.centroid)},
-          {"box", {{"centre", vec(r.box.centre)}, {"axes", axes}, {"size", vec(r.box.size())}}},
+          {"box", to_json(r.box)},
           {"point_count", r.point_count},
           {"mean_score", r.mean_score},
           {"max_score", r.max_score},

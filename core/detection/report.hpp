@@ -26,7 +26,7 @@ namespace patrol {
 /// as scalar fields); NaN where a value does not exist.
 PointCloud difference_cloud(const ScanDetection& detection, bool with_disappeared = true);
 
-/// One region as JSON: kind, centroid, box (centre, axes as rows, size), point_count,
+/// One region as JSON: kind, centroid, box (to_json(OrientedBox)), point_count,
 /// mean/max score, seen_by, contradicted_by, transient, and the crops' provenance
 /// (scan, image, rectangle; the pixels are the caller's to write).
 nlohmann::json to_json(const ChangeRegion& region);

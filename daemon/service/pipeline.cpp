@@ -1,5 +1,7 @@
 #include "daemon/service/pipeline.hpp"
 
+#include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <chrono>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
@@ -44,6 +46,39 @@ nlohmann::json pose_json(const Transform& T) {
   return {{"translation_m", {T.translation().x(), T.translation().y(), T.translation().z()}},
           {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
           {"matrix_row_major", m}};
+}
+
+/// Every `size / n`-th point (n < size): a cloud of n points spread like the original.
+PointCloud evenly_subsampled(const PointCloud& c, std::size_t n) {
+  std::vector<std::size_t> keep(n);
+  for (std::size_t k = 0; k < n; ++k) keep[k] = k * c.size() / n;
+  return c.select(keep);
+}
+
+/// One Gaussian of GET /models/{id}/ndt: mean, covariance (row-major), its principal
+/// axes (sigma_m: standard deviations along them, largest first; rotation as quaternion,
+/// columns the axes), the point count and the colour mean (RGB 0..255, null without).
+nlohmann::json gaussian_json(const NdtGaussian& g) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es(g.covariance);
+  Eigen::Matrix3f axes;
+  axes.col(0) = es.eigenvectors().col(2);
+  axes.col(1) = es.eigenvectors().col(1);
+  axes.col(2) = axes.col(0).cross(axes.col(1));  // right-handed, so a rotation
+  Eigen::Quaternionf q(axes);
+  if (q.w() < 0.0F) q.coeffs() = -q.coeffs();
+  const Eigen::Vector3f var = es.eigenvalues().reverse().cwiseMax(0.0F);
+  nlohmann::json cov = nlohmann::json::array();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) cov.push_back(g.covariance(r, c));
+  }
+  return {{"mean", {g.mean.x(), g.mean.y(), g.mean.z()}},
+          {"covariance_row_major", cov},
+          {"sigma_m", {std::sqrt(var.x()), std::sqrt(var.y()), std::sqrt(var.z())}},
+          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
+          {"point_count", g.point_count},
+          {"colour_mean", g.has_colour() ? nlohmann::json{g.colour_mean.x(), g.colour_mean.y(),
+                                                          g.colour_mean.z()}
+                                         : nlohmann::json(nullptr)}};
 }
 
 std::optional<Transform> pose_from_json(const nlohmann::json& j) {
@@ -212,7 +247,16 @@ std::optional<nlohmann::json> Pipeline::find_model(std::int64_t id) {
   if (!m) return std::nullopt;
   nlohmann::json j = storage::to_json(*m);
   j["scans_recorded"] = recorded_scans(id).size();
-  j["reference_scans"] = models.reference_scans(id).size();
+  // The reference tour: where each reference scan was taken, model frame (T_model_robot).
+  const auto refs = models.reference_scans(id);
+  nlohmann::json poses = nlohmann::json::array();
+  for (const auto& r : refs) {
+    poses.push_back({{"seq", r.seq},
+                     {"scan_id", r.scan_id ? nlohmann::json(*r.scan_id) : nlohmann::json(nullptr)},
+                     {"T_model_robot", nlohmann::json::parse(r.pose_json, nullptr, false)}});
+  }
+  j["reference_scans"] = refs.size();
+  j["reference_poses"] = poses;
   return j;
 }
 
@@ -491,7 +535,8 @@ std::int64_t Pipeline::teach_route(std::int64_t model_id, const api::RouteInput&
 }
 
 std::optional<std::string> Pipeline::model_cloud_ply(std::int64_t model_id,
-                                                     std::optional<double> voxel_m) {
+                                                     std::optional<double> voxel_m,
+                                                     std::optional<std::size_t> max_points) {
   const auto m = storage::ModelRepository(db_).find(model_id);
   if (!m) return std::nullopt;
   if (m->status != ModelStatus::kReady) {
@@ -505,7 +550,39 @@ std::optional<std::string> Pipeline::model_cloud_ply(std::int64_t model_id,
     all.append(part);
   }
   if (voxel_m) all = voxel_downsample(all, *voxel_m);
+  if (max_points && all.size() > *max_points) all = evenly_subsampled(all, *max_points);
   return ply_bytes(all);
+}
+
+std::optional<nlohmann::json> Pipeline::model_ndt(std::int64_t model_id,
+                                                  const Eigen::AlignedBox3d& bbox,
+                                                  std::size_t limit) {
+  storage::ModelRepository models(db_);
+  const auto m = models.find(model_id);
+  if (!m) return std::nullopt;
+  if (m->status != ModelStatus::kReady) {
+    throw api::conflict("model " + std::to_string(model_id) + " is " + to_string(m->status) +
+                        ": it has Gaussians once it is built");
+  }
+  const Eigen::AlignedBox3f box = bbox.cast<float>();
+  // Only the tiles that intersect the box are read (storage's R*Tree).
+  const storage::NdtRegion region = models.load_ndt_region(model_id, box);
+  std::vector<const NdtGaussian*> inside;
+  for (const NdtGaussian& g : region.ndt.gaussians()) {
+    if (box.contains(g.mean)) inside.push_back(&g);
+  }
+  nlohmann::json items = nlohmann::json::array();
+  const std::size_t n = std::min(limit, inside.size());
+  for (std::size_t k = 0; k < n; ++k) {
+    // Evenly spread over the matches when there are more than `limit`.
+    const NdtGaussian& g = *inside[k * inside.size() / n];
+    items.push_back(gaussian_json(g));
+  }
+  return nlohmann::json{{"items", items},
+                        {"matched", inside.size()},
+                        {"truncated", inside.size() > n},
+                        {"cell_size_m", region.ndt.params().cell_size},
+                        {"tiles_read", region.tiles_read}};
 }
 
 std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
@@ -892,6 +969,10 @@ std::optional<nlohmann::json> Pipeline::detection_regions(std::int64_t id) {
   for (const auto& r : repo.regions(id)) {
     nlohmann::json j = nlohmann::json::parse(r.region_json, nullptr, false);
     if (!j.is_object()) j = nlohmann::json::object();
+    // Every spelling of the box the daemon ever stored, in today's (centre, half extents,
+    // rotation as matrix and quaternion; model frame).
+    const auto box = box_from_json(j.value("box", nlohmann::json()));
+    j["box"] = box ? to_json(*box) : nlohmann::json(nullptr);
     j["id"] = r.id;
     j["kind"] = r.kind;
     items.push_back(std::move(j));

@@ -55,8 +55,10 @@ class Pipeline : public api::PipelineService {
   std::int64_t build_model(std::int64_t model_id, const api::Principal& by) override;
   std::int64_t teach_route(std::int64_t model_id, const api::RouteInput& route,
                            const api::Principal& by) override;
-  std::optional<std::string> model_cloud_ply(std::int64_t model_id,
-                                             std::optional<double> voxel_m) override;
+  std::optional<std::string> model_cloud_ply(std::int64_t model_id, std::optional<double> voxel_m,
+                                             std::optional<std::size_t> max_points) override;
+  std::optional<nlohmann::json> model_ndt(std::int64_t model_id, const Eigen::AlignedBox3d& bbox,
+                                          std::size_t limit) override;
 
   nlohmann::json start_patrol(std::int64_t model_id, const api::Principal& by) override;
   std::optional<nlohmann::json> find_patrol(std::int64_t id) override;

@@ -1,6 +1,11 @@
 #pragma once
 
-// Boost 1.74's awaitable.hpp uses std::exchange without including <utility>.
+// Boost 1.74's awaitable.hpp uses std::exchange without including <utility>, so that comes
+// first (clang-format's include regrouping would sort it after).
+// clang-format off
+#include <utility>
+// clang-format on
+
 #include <boost/asio/awaitable.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ssl/context.hpp>
@@ -9,7 +14,6 @@
 #include <functional>
 #include <optional>
 #include <string>
-#include <utility>
 
 #include "daemon/webhooks/destination_policy.hpp"
 #include "storage/webhook_repository.hpp"

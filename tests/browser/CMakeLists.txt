@@ -3,7 +3,7 @@
 # on a free loopback port with a temporary state directory, serving the staged dashboard.
 # Skipped (exit 77) when Chromium or the staged dashboard is missing, with a message saying so.
 add_executable(browser_fixture fixture.cpp)
-target_link_libraries(browser_fixture PRIVATE patrol_storage patrol_warnings)
+target_link_libraries(browser_fixture PRIVATE patrol_storage patrol_core patrol_warnings)
 target_compile_options(browser_fixture PRIVATE -Wno-mismatched-new-delete)
 
 find_program(PATROL_NODE node)
@@ -23,10 +23,11 @@ set(env
   PATROL_NPM_DIR=${PATROL_NPM_DIR} PATROL_SOURCE_DIR=${PROJECT_SOURCE_DIR}
   PATROL_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts)
 # browser_tour teaches and patrols five stops each in simulation: minutes on 2 cores.
-foreach(suite dashboard tour)
+foreach(suite dashboard scene tour)
   add_test(NAME browser_${suite}
     COMMAND ${PATROL_NODE} --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/${suite}.test.mjs)
   set_tests_properties(browser_${suite} PROPERTIES ENVIRONMENT "${env}" SKIP_RETURN_CODE 77)
 endforeach()
 set_tests_properties(browser_dashboard PROPERTIES TIMEOUT 240)
+set_tests_properties(browser_scene PROPERTIES TIMEOUT 300)
 set_tests_properties(browser_tour PROPERTIES TIMEOUT 900)

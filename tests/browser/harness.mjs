@@ -109,6 +109,17 @@ export class Daemon {
     return Number(execFileSync(env.fixture, ['raise-alarm', this.database, String(x), kind], { encoding: 'utf8' }).trim());
   }
 
+  /** A built model of a synthetic room of `points` points (browser_fixture model). */
+  makeModel(name, points) {
+    return JSON.parse(execFileSync(env.fixture, ['model', this.database, name, String(points)], { encoding: 'utf8' }));
+  }
+
+  /** A patrol's region with an oriented box turned by yaw about z and tilt about x, and its alarm. */
+  regionAlarm(model, x, y, yawDeg, tiltDeg) {
+    return JSON.parse(execFileSync(env.fixture, ['region-alarm', this.database, String(model), String(x), String(y),
+      String(yawDeg), String(tiltDeg)], { encoding: 'utf8' }));
+  }
+
   async api(method, target, token, body) {
     const res = await fetch(this.url + target, {
       method,

@@ -4,6 +4,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { parsePly } from '../../web_static/js/ply.js';
 import { ramp } from '../../web_static/js/colormap.js';
+import { hull2d, orientedBox, quaternionOf } from '../../web_static/js/scene.js';
 
 function ply(header, vertices) {
   const head = new TextEncoder().encode(header);
@@ -50,4 +51,26 @@ test('the colour ramp runs from blue (same) to red (changed) and clamps', () => 
   assert.deepEqual(ramp(-3), ramp(0));
   assert.deepEqual(ramp(7), ramp(1));
   assert.deepEqual(ramp(NaN), ramp(0));
+});
+
+test('a region\'s box: the rotation matrix\'s quaternion, corners and footprint', () => {
+  const [a, b] = [0.7, -0.3];  // Rz(a) * Ry(b)
+  const [ca, sa, cb, sb] = [Math.cos(a), Math.sin(a), Math.cos(b), Math.sin(b)];
+  const R = [ca * cb, -sa, ca * sb, sa * cb, ca, sa * sb, -sb, 0, cb];
+  const q = quaternionOf(R);
+  const expected = [Math.cos(a / 2) * Math.cos(b / 2), -Math.sin(a / 2) * Math.sin(b / 2),
+    Math.cos(a / 2) * Math.sin(b / 2), Math.sin(a / 2) * Math.cos(b / 2)];
+  q.forEach((v, i) => assert.ok(Math.abs(v - expected[i]) < 1e-12, `q[${i}] ${v} vs ${expected[i]}`));
+  // Near a half turn the trace is negative: the other branches, w >= 0 all the same.
+  const half = quaternionOf([-1, 0, 0, 0, -1, 0, 0, 0, 1]);
+  half.forEach((v, i) => assert.ok(Math.abs(v - [0, 0, 0, 1][i]) < 1e-12));
+  // Without quaternion_wxyz (an older region), the box's axes give it.
+  const box = orientedBox({ box: { centre: [1, 2, 3], size: [2, 1, 0.5], axes: [[ca, sa, 0], [-sa, ca, 0], [0, 0, 1]] } });
+  assert.ok(Math.abs(box.quaternionWxyz[3] - Math.sin(a / 2)) < 1e-12);
+  assert.equal(box.corners.length, 8);
+  assert.ok(box.corners.every((c) => Math.abs(Math.abs(c[2] - 3) - 0.25) < 1e-12));
+  // Upright: the footprint is the rotated rectangle, 4 of the 8 corners.
+  const hull = hull2d(box.corners.map((c) => [c[0], c[1]]));
+  assert.equal(hull.length, 4);
+  assert.deepEqual(hull2d([[0, 0], [2, 0], [1, 1], [2, 2], [0, 2]]), [[0, 0], [2, 0], [2, 2], [0, 2]]);
 });

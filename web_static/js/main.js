@@ -200,6 +200,41 @@ $('v3-show-model').addEventListener('change', (e) => view3d?.setVisible('model',
 $('v3-cut').addEventListener('change', (e) => view3d?.setCeilingCut(e.target.checked));
 $('v3-show-diff').addEventListener('change', (e) => view3d?.setVisible('diff', e.target.checked));
 $('v3-reset').addEventListener('click', () => view3d?.frame());
+$('v3-show-ndt').addEventListener('change', () => showEllipsoids());
+
+/** Margin around a region's box within which the model's Gaussians are shown, metres. */
+const NDT_MARGIN_M = 0.3;
+/** The most ellipsoids drawn for one region (the server spreads them over the box). */
+const NDT_LIMIT = 400;
+
+/**
+ * The NDT ellipsoids of the selected region (the last one focused), when the toggle is on:
+ * GET /models/{id}/ndt over the box's bounds grown by NDT_MARGIN_M.
+ */
+async function showEllipsoids() {
+  const v = view3d;
+  if (!v) return;
+  const on = $('v3-show-ndt').checked;
+  const r = sceneState.regions.find((x) => x.key === v.selectedKey);
+  if (!on || !r || !sceneState.modelId) {
+    v.setEllipsoids([]);
+    if (on) $('v3-info').textContent = 'Select a region (its button on the right, or "show in 3D" of an alarm) to see its NDT ellipsoids.';
+    return;
+  }
+  const lo = [0, 1, 2].map((i) => Math.min(...r.corners.map((c) => c[i])) - NDT_MARGIN_M);
+  const hi = [0, 1, 2].map((i) => Math.max(...r.corners.map((c) => c[i])) + NDT_MARGIN_M);
+  const bbox = [...lo, ...hi].map((x) => x.toFixed(3)).join(',');
+  try {
+    const res = await api.get(`/api/v1/models/${sceneState.modelId}/ndt?bbox=${bbox}&limit=${NDT_LIMIT}`);
+    if (!$('v3-show-ndt').checked || v.selectedKey !== r.key) return;  // changed meanwhile
+    v.setEllipsoids(res.items);
+    $('v3-info').textContent = `${res.items.length} NDT Gaussians around ${r.label}` +
+      (res.truncated ? ` (of ${res.matched}, evenly spread)` : '');
+  } catch (err) {
+    v.setEllipsoids([]);
+    $('v3-info').textContent = explain(err, 'Loading the NDT ellipsoids');
+  }
+}
 $('v3-model').addEventListener('change', () => {
   sceneState.modelId = Number($('v3-model').value) || null;
   sceneState.patrolId = null;
@@ -295,7 +330,7 @@ function applyScene() {
     b.type = 'button';
     b.textContent = r.label;
     b.dataset.key = r.key;
-    b.addEventListener('click', () => { view3d.focus(r.key); openRegion(r); });
+    b.addEventListener('click', () => { view3d.focus(r.key); showEllipsoids(); openRegion(r); });
     li.appendChild(b);
     return li;
   }));
@@ -315,9 +350,16 @@ app.showIn3D = async (alarm) => {
   selectTab($('tab-3d'));
   const v = await ensure3D();
   if (!v) return;
+  // The alarm's model, and a scene that has its box (it may be newer than the scene).
+  if (alarm.model_id && sceneState.modelId !== alarm.model_id) {
+    sceneState.modelId = alarm.model_id;
+    sceneState.patrolId = null;
+    await loadScene();
+  } else if (!sceneState.regions.some((r) => r.alarmId === alarm.id)) {
+    await loadScene();
+  }
   const key = sceneState.regions.find((r) => r.alarmId === alarm.id)?.key;
-  if (key) v.focus(key);
-  else if (Array.isArray(alarm.centroid)) v.frame(alarm.centroid, 2);
+  if (key) { v.focus(key); showEllipsoids(); } else if (Array.isArray(alarm.centroid)) v.frame(alarm.centroid, 2);
 };
 
 window.patrolDashboard = { app, api, stream, status, alarms, control, plan, sceneState, get view3d() { return view3d; }, ensure3D, loadScene };

@@ -83,17 +83,24 @@ export class PlanView {
       }
     }
 
+    // Each region's footprint: its oriented box seen from above (a rotated rectangle
+    // when the box stands upright).
+    this.drawnFootprints = {};
     for (const r of this.data.regions) {
       const [sx, sy] = this.toScreen(r.center[0], r.center[1]);
-      ctx.save();
-      ctx.translate(sx, sy);
-      ctx.rotate(-(r.yaw || 0));
-      const sw = Math.max(6, r.size[0] * scale);
-      const sh = Math.max(6, r.size[1] * scale);
+      const poly = (r.footprint?.length >= 3 ? r.footprint : [[r.center[0], r.center[1]]])
+        .map(([x, y]) => this.toScreen(x, y));
+      this.drawnFootprints[r.key] = poly;
       ctx.strokeStyle = kindColour(r.kind);
       ctx.lineWidth = 2;
-      ctx.strokeRect(-sw / 2, -sh / 2, sw, sh);
-      ctx.restore();
+      ctx.beginPath();
+      if (poly.length >= 3) {
+        poly.forEach(([px, py], i) => (i ? ctx.lineTo(px, py) : ctx.moveTo(px, py)));
+        ctx.closePath();
+      } else {
+        ctx.rect(sx - 3, sy - 3, 6, 6);  // too small to see: a dot of 6 px
+      }
+      ctx.stroke();
       ctx.fillStyle = kindColour(r.kind);
       ctx.font = '12px system-ui, sans-serif';
       ctx.fillText(r.label, sx + 6, sy - 6);
@@ -102,10 +109,12 @@ export class PlanView {
     for (const p of this.data.poses) {
       const [sx, sy] = this.toScreen(p.x, p.y);
       const yaw = p.yaw || 0;
+      // The reference tour's poses are squares, the patrol's circles (and colours differ).
       ctx.strokeStyle = p.kind === 'patrol' ? '#facc15' : '#3b82f6';
       ctx.lineWidth = 2;
       ctx.beginPath();
-      ctx.arc(sx, sy, 4, 0, 2 * Math.PI);
+      if (p.kind === 'patrol') ctx.arc(sx, sy, 4, 0, 2 * Math.PI);
+      else ctx.rect(sx - 4, sy - 4, 8, 8);
       ctx.moveTo(sx, sy);
       ctx.lineTo(sx + 14 * Math.cos(yaw), sy - 14 * Math.sin(yaw));
       ctx.stroke();

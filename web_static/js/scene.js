@@ -5,6 +5,8 @@ import { parsePly } from './ply.js';
 
 /** Server-side voxel size for the model cloud, metres: a few hundred thousand points at most. */
 export const MODEL_VOXEL_M = 0.04;
+/** And a cap on them whatever the model's size (the server subsamples evenly beyond it). */
+export const MODEL_MAX_POINTS = 300000;
 
 function num(x) { return typeof x === 'number' && Number.isFinite(x) ? x : 0; }
 
@@ -71,16 +73,84 @@ export function differenceCloud(ply) {
 }
 
 /**
- * A region of GET /detections/{id}/regions ({centroid, box: {centre, axes, size}}), or an
- * alarm ({centroid, size_m}), as a box.
+ * The box of a region or alarm: GET /detections/{id}/regions' and GET /alarms' `box`
+ * ({centre, half_extents, size, rotation_row_major, quaternion_wxyz}, model frame). Without
+ * one (an alarm with no region), an upright cube of the alarm's size at its centroid.
  */
-export function regionBox(r, alarms) {
-  const centre = r.box?.centre || r.centroid || [0, 0, 0];
-  let size = r.box?.size;
-  if (!Array.isArray(size)) {
+export function orientedBox(r) {
+  const b = r.box;
+  const centre = (Array.isArray(b?.centre) ? b.centre : r.centroid || [0, 0, 0]).map(num);
+  let half = Array.isArray(b?.half_extents) ? b.half_extents.map(num)
+    : Array.isArray(b?.size) ? b.size.map((s) => num(s) / 2) : null;
+  if (!half) {
     const s = num(r.size_m) || 0.3;
-    size = [s, s, s];
+    half = [s / 2, s / 2, s / 2];
   }
+  // Rows of R; its columns are the box's axes (model = centre + R * local).
+  let R = [1, 0, 0, 0, 1, 0, 0, 0, 1];
+  if (Array.isArray(b?.rotation_row_major) && b.rotation_row_major.length === 9) {
+    R = b.rotation_row_major.map(num);
+  } else if (Array.isArray(b?.axes) && b.axes.length === 3) {
+    R = [0, 1, 2].flatMap((row) => b.axes.map((axis) => num(axis?.[row])));
+  }
+  const q = Array.isArray(b?.quaternion_wxyz) && b.quaternion_wxyz.length === 4
+    ? b.quaternion_wxyz.map(num) : quaternionOf(R);
+  const corners = [];
+  for (const sx of [-1, 1]) {
+    for (const sy of [-1, 1]) {
+      for (const sz of [-1, 1]) {
+        const l = [sx * half[0], sy * half[1], sz * half[2]];
+        corners.push([0, 1, 2].map((i) => centre[i] + R[3 * i] * l[0] + R[3 * i + 1] * l[1] + R[3 * i + 2] * l[2]));
+      }
+    }
+  }
+  return { centre, half, rotation: R, quaternionWxyz: q, corners };
+}
+
+/** The unit quaternion [w, x, y, z] of a row-major rotation matrix (Shepperd's method). */
+export function quaternionOf(R) {
+  const [m00, m01, m02, m10, m11, m12, m20, m21, m22] = R;
+  const t = m00 + m11 + m22;
+  let q;
+  if (t > 0) {
+    const s = 2 * Math.sqrt(1 + t);
+    q = [s / 4, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s];
+  } else if (m00 > m11 && m00 > m22) {
+    const s = 2 * Math.sqrt(1 + m00 - m11 - m22);
+    q = [(m21 - m12) / s, s / 4, (m01 + m10) / s, (m02 + m20) / s];
+  } else if (m11 > m22) {
+    const s = 2 * Math.sqrt(1 + m11 - m00 - m22);
+    q = [(m02 - m20) / s, (m01 + m10) / s, s / 4, (m12 + m21) / s];
+  } else {
+    const s = 2 * Math.sqrt(1 + m22 - m00 - m11);
+    q = [(m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, s / 4];
+  }
+  const n = Math.hypot(...q) || 1;
+  const sign = q[0] < 0 ? -1 : 1;
+  return q.map((c) => (sign * c) / n);
+}
+
+/** The convex hull of 2D points [[x, y], ...], counter-clockwise (monotone chain). */
+export function hull2d(points) {
+  const p = [...points].sort((a, b) => a[0] - b[0] || a[1] - b[1]);
+  if (p.length < 3) return p;
+  const cross = (o, a, b) => (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+  const lower = [];
+  for (const q of p) {
+    while (lower.length >= 2 && cross(lower[lower.length - 2], lower[lower.length - 1], q) <= 0) lower.pop();
+    lower.push(q);
+  }
+  const upper = [];
+  for (const q of [...p].reverse()) {
+    while (upper.length >= 2 && cross(upper[upper.length - 2], upper[upper.length - 1], q) <= 0) upper.pop();
+    upper.push(q);
+  }
+  return lower.slice(0, -1).concat(upper.slice(0, -1));
+}
+
+/** A region of GET /detections/{id}/regions, or an alarm of GET /alarms, as a box to draw. */
+export function regionBox(r, alarms) {
+  const box = orientedBox(r);
   const alarm = r.alarm_id !== undefined ? alarms.find((a) => a.id === r.alarm_id)
     : alarms.find((a) => a.region_id !== null && a.region_id !== undefined && a.region_id === r.id);
   const alarmId = r.alarm_id ?? alarm?.id ?? (r.state ? r.id : undefined);
@@ -88,10 +158,12 @@ export function regionBox(r, alarms) {
     key: r.state ? `alarm-${r.id}` : `region-${r.id}`,
     label: alarmId !== undefined ? `#${alarmId} ${r.kind}` : `${r.kind}`,
     kind: r.kind,
-    center: centre.map(num),
-    size: size.map(num),
-    // The box's first axis, in the floor plane.
-    yaw: Array.isArray(r.box?.axes?.[0]) ? Math.atan2(num(r.box.axes[0][1]), num(r.box.axes[0][0])) : 0,
+    center: box.centre,
+    size: box.half.map((h) => 2 * h),
+    quaternionWxyz: box.quaternionWxyz,
+    // The footprint on the floor: the hull of the corners seen from above.
+    footprint: hull2d(box.corners.map((c) => [c[0], c[1]])),
+    corners: box.corners,
     alarmId,
   };
 }
@@ -118,13 +190,14 @@ export class SceneData {
   async model(id) {
     const [info, bytes] = await Promise.all([
       this.api.get(`/api/v1/models/${id}`),
-      this.api.bytes(`/api/v1/models/${id}/cloud?voxel_m=${MODEL_VOXEL_M}`, 'application/vnd.ply')
+      this.api.bytes(`/api/v1/models/${id}/cloud?voxel_m=${MODEL_VOXEL_M}&max_points=${MODEL_MAX_POINTS}`, 'application/vnd.ply')
         .catch((err) => { if (err.status === 404 || err.status === 409) return null; throw err; }),
     ]);
     return {
       info,
       cloud: bytes ? modelCloud(parsePly(bytes)) : null,
-      poses: poses(info.poses, 'reference'),
+      // The reference tour (GET /models/{id} reference_poses), drawn apart from the patrol's.
+      poses: poses(info.reference_poses, 'reference'),
     };
   }
 

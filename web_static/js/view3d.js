@@ -52,6 +52,7 @@ export class View3D {
 
     this.groups = {
       model: new THREE.Group(), diff: new THREE.Group(), boxes: new THREE.Group(), poses: new THREE.Group(),
+      ndt: new THREE.Group(),
     };
     for (const g of Object.values(this.groups)) this.scene.add(g);
     const grid = new THREE.GridHelper(20, 20, 0x334455, 0x1c2630);
@@ -125,7 +126,7 @@ export class View3D {
   static clear(group) {
     for (const child of [...group.children]) {
       group.remove(child);
-      child.traverse?.((o) => { o.geometry?.dispose(); o.material?.dispose?.(); });
+      child.traverse?.((o) => { if (o.geometry?.type !== 'SphereGeometry') o.geometry?.dispose(); o.material?.dispose?.(); });
     }
   }
 
@@ -179,8 +180,9 @@ export class View3D {
   }
 
   /**
-   * Change regions: [{key, label, kind, center [x,y,z], size [sx,sy,sz], yaw (rad)}].
-   * Each becomes an outlined, faintly filled box the pointer can pick.
+   * Change regions: [{key, label, kind, center [x,y,z], size [sx,sy,sz] along the box's
+   * axes, quaternionWxyz (the box's rotation in the model frame)}]. Each becomes an
+   * outlined, faintly filled oriented box the pointer can pick.
    */
   setRegions(regions) {
     View3D.clear(this.groups.boxes);
@@ -197,7 +199,9 @@ export class View3D {
       const box = new THREE.Group();
       box.add(fill, edges);
       box.position.set(...r.center);
-      box.rotation.z = r.yaw || 0;
+      const [qw, qx, qy, qz] = r.quaternionWxyz || [1, 0, 0, 0];
+      box.quaternion.set(qx, qy, qz, qw);
+      box.userData.key = r.key;
       fill.userData.region = r;
       this.pickables.push(fill);
       this.groups.boxes.add(box);
@@ -205,13 +209,53 @@ export class View3D {
     this.requestRender();
   }
 
-  /** Robot poses [{x, y, yaw, kind: 'reference'|'patrol'}] as arrows on the floor. */
+  /**
+   * Robot poses [{x, y, yaw, kind: 'reference'|'patrol'}] as arrows on the floor: the
+   * reference tour's blue with a square base, the patrol's yellow with a round one.
+   */
   setPoses(poses) {
     View3D.clear(this.groups.poses);
     for (const p of poses) {
       const dir = new THREE.Vector3(Math.cos(p.yaw || 0), Math.sin(p.yaw || 0), 0);
-      const colour = p.kind === 'patrol' ? 0xfacc15 : 0x3b82f6;
-      this.groups.poses.add(new THREE.ArrowHelper(dir, new THREE.Vector3(p.x, p.y, 0.05), 0.5, colour, 0.18, 0.12));
+      const reference = p.kind !== 'patrol';
+      const colour = reference ? 0x3b82f6 : 0xfacc15;
+      const g = new THREE.Group();
+      g.userData.kind = reference ? 'reference' : 'patrol';
+      g.add(new THREE.ArrowHelper(dir, new THREE.Vector3(p.x, p.y, 0.05), 0.5, colour, 0.18, 0.12));
+      const base = new THREE.Mesh(reference ? new THREE.PlaneGeometry(0.22, 0.22) : new THREE.CircleGeometry(0.12, 16),
+        new THREE.MeshBasicMaterial({ color: colour, transparent: true, opacity: 0.6, side: THREE.DoubleSide }));
+      base.position.set(p.x, p.y, 0.03);
+      base.rotation.z = p.yaw || 0;
+      g.add(base);
+      this.groups.poses.add(g);
+    }
+    this.requestRender();
+  }
+
+  /** Drawn poses by kind, e.g. {reference: 4, patrol: 5} (tests). */
+  poseCounts() {
+    const out = { reference: 0, patrol: 0 };
+    for (const g of this.groups.poses.children) out[g.userData.kind]++;
+    return out;
+  }
+
+  /**
+   * NDT Gaussians of GET /models/{id}/ndt as ellipsoids: the 2-sigma surface (sigma_m
+   * along the axes of quaternion_wxyz) in the Gaussian's colour mean.
+   */
+  setEllipsoids(gaussians) {
+    View3D.clear(this.groups.ndt);
+    if (!this.sphere) this.sphere = new THREE.SphereGeometry(1, 12, 8);
+    for (const g of gaussians) {
+      const c = Array.isArray(g.colour_mean) ? new THREE.Color(g.colour_mean[0] / 255, g.colour_mean[1] / 255, g.colour_mean[2] / 255)
+        : new THREE.Color(0x9ca3af);
+      // Each its own material (clear() disposes them); the shared sphere is kept.
+      const mesh = new THREE.Mesh(this.sphere, new THREE.MeshBasicMaterial({ color: c, transparent: true, opacity: 0.55 }));
+      mesh.position.set(...g.mean);
+      const [w, x, y, z] = g.quaternion_wxyz;
+      mesh.quaternion.set(x, y, z, w);
+      mesh.scale.set(...g.sigma_m.map((s) => Math.max(2 * s, 0.005)));
+      this.groups.ndt.add(mesh);
     }
     this.requestRender();
   }
@@ -246,10 +290,13 @@ export class View3D {
     this.requestRender();
   }
 
-  /** Frames one region and returns it. */
+  /** Frames one region, selects it (its NDT ellipsoids are the ones shown) and returns it. */
   focus(key) {
     const r = this.regions.find((x) => x.key === key);
-    if (r) this.frame(r.center, Math.max(1.5, Math.max(...r.size) * 3));
+    if (r) {
+      this.selectedKey = key;
+      this.frame(r.center, Math.max(1.5, Math.max(...r.size) * 3));
+    }
     return r;
   }
 
@@ -274,6 +321,22 @@ export class View3D {
     const ctx = c.getContext('2d');
     ctx.drawImage(src, 0, 0);
     return litShare(ctx, src.width, src.height);
+  }
+
+  /**
+   * What is drawn for a region (tests compare it with the API): the box's world position,
+   * its rotation as a quaternion [w, x, y, z] and its edge lengths.
+   */
+  drawnBox(key) {
+    const g = this.groups.boxes.children.find((b) => b.userData.key === key);
+    if (!g) return null;
+    g.updateMatrixWorld(true);
+    const p = new THREE.Vector3();
+    const q = new THREE.Quaternion();
+    const s = new THREE.Vector3();
+    g.matrixWorld.decompose(p, q, s);
+    const params = g.children[0].geometry.parameters;
+    return { centre: p.toArray(), quaternionWxyz: [q.w, q.x, q.y, q.z], size: [params.width, params.height, params.depth] };
   }
 
   /** Where a region's box centre is on screen, in client pixels (tests click there). */

@@ -37,9 +37,18 @@ class FakePipeline : public PipelineService {
     last_route = route;
     return 13;
   }
-  std::optional<std::string> model_cloud_ply(std::int64_t, std::optional<double> voxel) override {
+  std::optional<std::string> model_cloud_ply(std::int64_t, std::optional<double> voxel,
+                                             std::optional<std::size_t> max_points) override {
     last_voxel = voxel;
+    last_max_points = max_points;
     return std::string("ply\n");
+  }
+  std::optional<nlohmann::json> model_ndt(std::int64_t id, const Eigen::AlignedBox3d& bbox,
+                                          std::size_t limit) override {
+    if (id != 7) return std::nullopt;
+    last_bbox = bbox;
+    last_limit = limit;
+    return nlohmann::json{{"items", nlohmann::json::array()}, {"matched", 0}, {"truncated", false}};
   }
   nlohmann::json start_patrol(std::int64_t model_id, const Principal&) override {
     return {{"id", 3}, {"model_id", model_id}};
@@ -79,6 +88,9 @@ class FakePipeline : public PipelineService {
   RouteInput last_route;
   bool last_finish = false;
   std::optional<double> last_voxel;
+  std::optional<std::size_t> last_max_points;
+  std::optional<Eigen::AlignedBox3d> last_bbox;
+  std::size_t last_limit = 0;
   std::string variant = "reference";
 };
 
@@ -206,6 +218,44 @@ TEST(PipelineRoutes, EvidenceAndClouds) {
             .result(),
         http::status::bad_request)
         << bad;
+  }
+  ASSERT_EQ(f.request(http::verb::get, "/api/v1/models/7/cloud?max_points=200000", x.viewer).result(),
+            http::status::ok);
+  EXPECT_EQ(x.fake.last_max_points.value_or(0), 200000U);
+  for (const char* bad : {"0", "-5", "x", "9000000000"}) {
+    EXPECT_EQ(f.request(http::verb::get, std::string("/api/v1/models/7/cloud?max_points=") + bad,
+                        x.viewer)
+                  .result(),
+              http::status::bad_request)
+        << bad;
+  }
+}
+
+TEST(PipelineRoutes, NdtQueryTakesABoundingBoxAndABoundedLimit) {
+  Fixture x;
+  auto& f = x.f;
+  const auto ok =
+      f.request(http::verb::get, "/api/v1/models/7/ndt?bbox=-1,-2.5,0,1,2.5,1.5&limit=40", x.viewer);
+  ASSERT_EQ(ok.result(), http::status::ok) << ok.body();
+  ASSERT_TRUE(x.fake.last_bbox.has_value());
+  EXPECT_TRUE(x.fake.last_bbox->min().isApprox(Eigen::Vector3d(-1, -2.5, 0)));
+  EXPECT_TRUE(x.fake.last_bbox->max().isApprox(Eigen::Vector3d(1, 2.5, 1.5)));
+  EXPECT_EQ(x.fake.last_limit, 40U);
+  ASSERT_EQ(f.request(http::verb::get, "/api/v1/models/7/ndt?bbox=0,0,0,0,0,0", x.viewer).result(),
+            http::status::ok);
+  EXPECT_EQ(x.fake.last_limit, 500U);  // the default
+  EXPECT_EQ(f.request(http::verb::get, "/api/v1/models/8/ndt?bbox=0,0,0,1,1,1", x.viewer).result(),
+            http::status::not_found);
+  // Each bad box is a 400 naming the parameter.
+  for (const char* bad : {"", "bbox=1,2,3", "bbox=0,0,0,1,1,1,1", "bbox=0,0,0,1,1,x",
+                          "bbox=1,0,0,0,1,1", "bbox=0,0,0,1,1,inf", "bbox=0,0,0,1e9,1,1",
+                          "bbox=0;0;0;1;1;1", "bbox=0,0,0,1,1,1&limit=0",
+                          "bbox=0,0,0,1,1,1&limit=5001"}) {
+    const auto r =
+        f.request(http::verb::get, std::string("/api/v1/models/7/ndt?") + bad, x.viewer);
+    EXPECT_EQ(r.result(), http::status::bad_request) << bad;
+    const std::string parameter = body_of(r).value("parameter", "");
+    EXPECT_TRUE(parameter == "bbox" || parameter == "limit") << bad << ": " << r.body();
   }
 }
 

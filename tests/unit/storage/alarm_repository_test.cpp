@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
+#include "core/detection/report.hpp"
 #include "storage/audit_log.hpp"
+#include "storage/detection_repository.hpp"
 #include "storage/webhook_repository.hpp"
 #include "temp_dir.hpp"
 
@@ -120,6 +124,50 @@ TEST(AlarmRepository, RaisedAlarmQueuesOneDeliveryPerMatchingWebhook) {
   EXPECT_EQ(due[0].url, "http://127.0.0.1:9/a");
   EXPECT_EQ(due[0].event.type, "alarm.raised");
   EXPECT_EQ(due[0].event.payload["kind"], "appeared");
+}
+
+TEST(AlarmRepository, CarriesItsRegionsOrientedBox) {
+  TempDir dir;
+  Database db(dir / "p.db");
+  const auto model = make_model(db);
+  ChangeRegion r;
+  r.box.centre = {1.5F, -0.5F, 0.4F};
+  r.box.axes = (Eigen::AngleAxisf(0.6F, Eigen::Vector3f::UnitZ()) *
+                Eigen::AngleAxisf(0.2F, Eigen::Vector3f::UnitX()))
+                   .toRotationMatrix();
+  r.box.half_extents = {0.4F, 0.2F, 0.1F};
+  DetectionRepository detections(db);
+  DetectionRecord det;
+  det.model_id = model;
+  det.patrol_id = detections.start_patrol(model, 10.0).id;
+  std::vector<RegionRecord> regions = {{0, "appeared", to_json(r).dump(), {}, {}}};
+  detections.insert(det, regions);
+
+  AlarmRepository alarms(db);
+  Alarm a = alarm_at(model, "appeared", 1.5, -0.5);
+  a.region_id = regions[0].id;
+  const RaiseResult raised = alarms.raise(a, 0.5, 100.0);
+  ASSERT_TRUE(raised.alarm.box.has_value());
+  // The region's box, as stored: JSON text keeps floats to their last bit.
+  EXPECT_TRUE(raised.alarm.box->centre.isApprox(r.box.centre, 1e-6F));
+  EXPECT_TRUE(raised.alarm.box->axes.isApprox(r.box.axes, 1e-6F));
+  EXPECT_TRUE(raised.alarm.box->half_extents.isApprox(r.box.half_extents, 1e-6F));
+  const nlohmann::json j = to_json(*alarms.find(raised.alarm.id));
+  const Eigen::Quaternionf q(r.box.axes);
+  const auto& qj = j["box"]["quaternion_wxyz"];
+  // Either sign spells the rotation; the JSON's has w >= 0.
+  const float sign = q.w() < 0.0F ? -1.0F : 1.0F;
+  EXPECT_NEAR(qj[0].get<float>(), sign * q.w(), 1e-6F);
+  EXPECT_NEAR(qj[1].get<float>(), sign * q.x(), 1e-6F);
+  EXPECT_NEAR(qj[2].get<float>(), sign * q.y(), 1e-6F);
+  EXPECT_NEAR(qj[3].get<float>(), sign * q.z(), 1e-6F);
+  EXPECT_NEAR(j["box"]["half_extents"][0].get<float>(), 0.4F, 1e-7F);
+  EXPECT_NEAR(j["box"]["rotation_row_major"][1].get<float>(), r.box.axes(0, 1), 1e-7F);
+  // The alarm.raised event carries it too, and an alarm without a region has none.
+  EXPECT_TRUE(raised.event->payload["box"].is_object());
+  const RaiseResult bare = alarms.raise(alarm_at(model, "colour", 4.0, 4.0), 0.5, 101.0);
+  EXPECT_FALSE(bare.alarm.box.has_value());
+  EXPECT_TRUE(to_json(bare.alarm)["box"].is_null());
 }
 
 }  // namespace

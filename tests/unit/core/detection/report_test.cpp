@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include <cmath>
 #include <sstream>
 
@@ -65,6 +67,43 @@ TEST(RegionReport, JsonListsEveryRegionWithItsGeometryAndProvenance) {
   EXPECT_EQ(s["labels"]["unknown"],
             patrol().da.stats.labels[static_cast<std::size_t>(PointLabel::kUnknown)]);
   EXPECT_EQ(s["regions"].size(), patrol().da.regions.size());
+}
+
+TEST(RegionReport, BoxJsonRoundTripsAndItsQuaternionIsItsRotation) {
+  OrientedBox b;
+  b.centre = {1.0F, -2.0F, 0.5F};
+  b.axes = (Eigen::AngleAxisf(2.5F, Eigen::Vector3f::UnitZ()) *
+            Eigen::AngleAxisf(-0.4F, Eigen::Vector3f::UnitY()))
+               .toRotationMatrix();
+  b.half_extents = {0.5F, 0.3F, 0.2F};
+  const nlohmann::json j = to_json(b);
+  const auto back = box_from_json(j);
+  ASSERT_TRUE(back.has_value());
+  // JSON text keeps a float's digits; the tolerance is a float's rounding.
+  EXPECT_TRUE(back->centre.isApprox(b.centre, 1e-6F));
+  EXPECT_TRUE(back->axes.isApprox(b.axes, 1e-6F));
+  EXPECT_TRUE(back->half_extents.isApprox(b.half_extents, 1e-6F));
+  const auto& q = j["quaternion_wxyz"];
+  const Eigen::Quaternionf qj(q[0].get<float>(), q[1].get<float>(), q[2].get<float>(),
+                              q[3].get<float>());
+  EXPECT_GE(qj.w(), 0.0F);
+  EXPECT_TRUE(qj.toRotationMatrix().isApprox(b.axes, 1e-5F));
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(j["rotation_row_major"][static_cast<std::size_t>(3 * r + c)].get<float>(),
+                  b.axes(r, c), 1e-7F);
+    }
+  }
+  // The older form (centre, axes, size) reads too; a reflection or a missing field does not.
+  nlohmann::json old = {{"centre", j["centre"]}, {"axes", j["axes"]}, {"size", j["size"]}};
+  ASSERT_TRUE(box_from_json(old).has_value());
+  EXPECT_TRUE(box_from_json(old)->half_extents.isApprox(b.half_extents, 1e-6F));
+  nlohmann::json mirrored = old;
+  for (auto& v : mirrored["axes"][2]) v = -v.get<float>();
+  EXPECT_FALSE(box_from_json(mirrored).has_value());
+  old.erase("size");
+  EXPECT_FALSE(box_from_json(old).has_value());
+  EXPECT_FALSE(box_from_json(nlohmann::json::array()).has_value());
 }
 
 TEST(TopDownMap, DrawsTheModelPosesAndRegionsAtTheirPlaces) {
