@@ -76,9 +76,9 @@ nlohmann::json gaussian_json(const NdtGaussian& g) {
           {"sigma_m", {std::sqrt(var.x()), std::sqrt(var.y()), std::sqrt(var.z())}},
           {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
           {"point_count", g.point_count},
-          {"colour_mean", g.has_colour() ? nlohmann::json{g.colour_mean.x(), g.colour_mean.y(),
-                                                          g.colour_mean.z()}
-                                         : nlohmann::json(nullptr)}};
+          {"colour_mean",
+           g.has_colour() ? nlohmann::json{g.colour_mean.x(), g.colour_mean.y(), g.colour_mean.z()}
+                          : nlohmann::json(nullptr)}};
 }
 
 std::optional<Transform> pose_from_json(const nlohmann::json& j) {

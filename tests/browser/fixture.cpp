@@ -67,11 +67,11 @@ patrol::PointCloud synthetic_room(std::size_t n) {
     patrol::Rgb colour;
   };
   std::vector<Face> faces = {
-      {{-5, -4, 0}, {10, 0, 0}, {0, 8, 0}, {150, 140, 120}},     // floor
-      {{-5, -4, 0}, {10, 0, 0}, {0, 0, 2.5}, {200, 200, 190}},   // walls
-      {{-5, 4, 0}, {10, 0, 0}, {0, 0, 2.5}, {200, 200, 190}},    //
-      {{-5, -4, 0}, {0, 8, 0}, {0, 0, 2.5}, {190, 200, 200}},    //
-      {{5, -4, 0}, {0, 8, 0}, {0, 0, 2.5}, {190, 200, 200}},     //
+      {{-5, -4, 0}, {10, 0, 0}, {0, 8, 0}, {150, 140, 120}},    // floor
+      {{-5, -4, 0}, {10, 0, 0}, {0, 0, 2.5}, {200, 200, 190}},  // walls
+      {{-5, 4, 0}, {10, 0, 0}, {0, 0, 2.5}, {200, 200, 190}},   //
+      {{-5, -4, 0}, {0, 8, 0}, {0, 0, 2.5}, {190, 200, 200}},   //
+      {{5, -4, 0}, {0, 8, 0}, {0, 0, 2.5}, {190, 200, 200}},    //
   };
   // Crates: centre, size, yaw; their four sides and top.
   const struct {
@@ -111,9 +111,9 @@ patrol::PointCloud synthetic_room(std::size_t n) {
   std::normal_distribution<float> noise(0.0F, 0.005F);  // a laser's range noise, metres
   std::size_t made = 0;
   for (std::size_t k = 0; k < faces.size(); ++k) {
-    const std::size_t count = k + 1 == faces.size()
-                                  ? n - made
-                                  : static_cast<std::size_t>(static_cast<double>(n) * area[k] / total);
+    const std::size_t count =
+        k + 1 == faces.size() ? n - made
+                              : static_cast<std::size_t>(static_cast<double>(n) * area[k] / total);
     const Face& f = faces[k];
     const Eigen::Vector3f normal = f.u.cross(f.v).normalized();
     for (std::size_t i = 0; i < count; ++i) {
@@ -132,8 +132,8 @@ int make_model(Database& db, const std::string& name, std::size_t n) {
   patrol::NdtBuildResult built = patrol::build_colour_ndt(room);
   // Four reference scans at stops around the room, each holding a quarter of the points
   // in its own robot frame (the model's cloud is their union, as after a tour).
-  const double stops[4][3] = {{-2.5, -2.0, 0.0}, {2.5, -2.0, 90.0}, {2.5, 2.0, 180.0},
-                              {-2.5, 2.0, -90.0}};
+  const double stops[4][3] = {
+      {-2.5, -2.0, 0.0}, {2.5, -2.0, 90.0}, {2.5, 2.0, 180.0}, {-2.5, 2.0, -90.0}};
   std::vector<patrol::ModelScanInfo> info(4);
   std::vector<patrol::ReferenceScan> scans(4);
   std::vector<std::vector<std::size_t>> members(4);

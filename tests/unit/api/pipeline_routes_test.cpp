@@ -219,8 +219,9 @@ TEST(PipelineRoutes, EvidenceAndClouds) {
         http::status::bad_request)
         << bad;
   }
-  ASSERT_EQ(f.request(http::verb::get, "/api/v1/models/7/cloud?max_points=200000", x.viewer).result(),
-            http::status::ok);
+  ASSERT_EQ(
+      f.request(http::verb::get, "/api/v1/models/7/cloud?max_points=200000", x.viewer).result(),
+      http::status::ok);
   EXPECT_EQ(x.fake.last_max_points.value_or(0), 200000U);
   for (const char* bad : {"0", "-5", "x", "9000000000"}) {
     EXPECT_EQ(f.request(http::verb::get, std::string("/api/v1/models/7/cloud?max_points=") + bad,
@@ -234,8 +235,8 @@ TEST(PipelineRoutes, EvidenceAndClouds) {
 TEST(PipelineRoutes, NdtQueryTakesABoundingBoxAndABoundedLimit) {
   Fixture x;
   auto& f = x.f;
-  const auto ok =
-      f.request(http::verb::get, "/api/v1/models/7/ndt?bbox=-1,-2.5,0,1,2.5,1.5&limit=40", x.viewer);
+  const auto ok = f.request(http::verb::get,
+                            "/api/v1/models/7/ndt?bbox=-1,-2.5,0,1,2.5,1.5&limit=40", x.viewer);
   ASSERT_EQ(ok.result(), http::status::ok) << ok.body();
   ASSERT_TRUE(x.fake.last_bbox.has_value());
   EXPECT_TRUE(x.fake.last_bbox->min().isApprox(Eigen::Vector3d(-1, -2.5, 0)));
@@ -247,12 +248,11 @@ TEST(PipelineRoutes, NdtQueryTakesABoundingBoxAndABoundedLimit) {
   EXPECT_EQ(f.request(http::verb::get, "/api/v1/models/8/ndt?bbox=0,0,0,1,1,1", x.viewer).result(),
             http::status::not_found);
   // Each bad box is a 400 naming the parameter.
-  for (const char* bad : {"", "bbox=1,2,3", "bbox=0,0,0,1,1,1,1", "bbox=0,0,0,1,1,x",
-                          "bbox=1,0,0,0,1,1", "bbox=0,0,0,1,1,inf", "bbox=0,0,0,1e9,1,1",
-                          "bbox=0;0;0;1;1;1", "bbox=0,0,0,1,1,1&limit=0",
-                          "bbox=0,0,0,1,1,1&limit=5001"}) {
-    const auto r =
-        f.request(http::verb::get, std::string("/api/v1/models/7/ndt?") + bad, x.viewer);
+  for (const char* bad :
+       {"", "bbox=1,2,3", "bbox=0,0,0,1,1,1,1", "bbox=0,0,0,1,1,x", "bbox=1,0,0,0,1,1",
+        "bbox=0,0,0,1,1,inf", "bbox=0,0,0,1e9,1,1", "bbox=0;0;0;1;1;1", "bbox=0,0,0,1,1,1&limit=0",
+        "bbox=0,0,0,1,1,1&limit=5001"}) {
+    const auto r = f.request(http::verb::get, std::string("/api/v1/models/7/ndt?") + bad, x.viewer);
     EXPECT_EQ(r.result(), http::status::bad_request) << bad;
     const std::string parameter = body_of(r).value("parameter", "");
     EXPECT_TRUE(parameter == "bbox" || parameter == "limit") << bad << ": " << r.body();
