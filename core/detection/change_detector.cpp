@@ -60,12 +60,19 @@ void validate(const DetectionParams& p) {
     fail("cluster_cell_m outside 0.01..2 m");
   }
   if (!(p.crop_margin >= 0.0) || p.min_crop_px < 1) fail("crop_margin or min_crop_px");
+  if (!(p.pass_interior_margin_m <= 1.0)) fail("pass_interior_margin_m above 1 m");
+  if (!(p.white_balance_max_factor >= 1.0)) fail("white_balance_max_factor below 1");
+  if (!(p.white_balance_min_channel >= 0.0 && p.white_balance_min_channel < 255.0)) {
+    fail("white_balance_min_channel outside 0..255");
+  }
 }
 
 ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visibility,
-                               std::vector<ReferenceView> views, const DetectionParams& params)
+                               std::vector<ReferenceView> views, const DetectionParams& params,
+                               const SurfaceSamples* surfaces)
     : model_(model),
       visibility_(visibility),
+      surfaces_(surfaces),
       views_(std::move(views)),
       params_(params),
       query_(params.query.value_or(model.params().query)) {
@@ -155,7 +162,25 @@ bool ChangeDetector::behind_reference_surface(const Eigen::Vector3f& p,
          static_cast<double>(std::abs(offset)) > params_.behind_surface_m;
 }
 
-bool ChangeDetector::confirm_pass(const RayPass& pass, Eigen::Vector3f& crossing) const {
+bool ChangeDetector::sampled_around(const Eigen::Vector3f& x, const Eigen::Vector3f& a,
+                                    const Eigen::Vector3f& b, const Eigen::Vector3f& n) const {
+  const auto m = static_cast<float>(params_.pass_interior_margin_m);
+  const auto c = static_cast<float>(surfaces_->cell_m());
+  const std::array<Eigen::Vector3f, 5> probes = {x, x + m * a, x - m * a, x + m * b, x - m * b};
+  for (const Eigen::Vector3f& q : probes) {
+    // The reference's returns scatter about the surface by the range noise: one sample
+    // cell either side of it.
+    if (!surfaces_->occupied(q) && !surfaces_->occupied(q + c * n) &&
+        !surfaces_->occupied(q - c * n)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+bool ChangeDetector::confirm_pass(const RayPass& pass, Eigen::Vector3f& crossing,
+                                  bool& by_samples) const {
+  by_samples = false;
   const Eigen::Vector3f centre = visibility_->centre_of(pass.voxel);
   const std::optional<CellIndex> cell = model_.cell_of(centre);
   if (!cell) return false;
@@ -202,10 +227,110 @@ bool ChangeDetector::confirm_pass(const RayPass& pass, Eigen::Vector3f& crossing
       if ((u0 + t * u).squaredNorm() > max_d2 || (1.0F - t) * std::sqrt(uu) < beyond) continue;
     }
     if (t < pass.t_enter - slack || t > pass.t_exit + slack) continue;  // not in this voxel
-    crossing = pass.origin + t * ray;
+    const Eigen::Vector3f x = pass.origin + t * ray;
+    if (surfaces_ != nullptr && params_.pass_interior_margin_m >= 0.0) {
+      // The Gaussian's extent is not the surface's: the reference must have returned
+      // points all around the crossing (DetectionParams::pass_interior_margin_m).
+      Eigen::Vector3f a, b, n;
+      if (sigma[0] <= planar * sigma[1]) {
+        n = f.axes.row(0).transpose();
+        a = f.axes.row(1).transpose();
+        b = f.axes.row(2).transpose();
+      } else {
+        n = ray / length;
+        a = n.unitOrthogonal();
+        b = n.cross(a);
+      }
+      if (!sampled_around(x, a, b, n)) {
+        by_samples = true;
+        continue;
+      }
+    }
+    crossing = x;
     return true;
   }
   return false;
+}
+
+Eigen::Vector3f ChangeDetector::estimate_white_balance(const PointCloud& cloud,
+                                                       std::size_t& used) const {
+  used = 0;
+  const std::size_t n = cloud.size();
+  const std::size_t want = std::max<std::size_t>(1, params_.white_balance_samples);
+  const std::size_t step = std::max<std::size_t>(1, n / want);
+  // The spatially explaining candidates of each sample: the own cell's Gaussians with
+  // colour whose support (widened by the query's noise allowance) holds the point.
+  const auto margin =
+      static_cast<float>(query_.support_tolerance * model_.params().spatial_noise_sigma);
+  const NdtGaussian* first = model_.gaussians().data();
+  struct Sample {
+    Eigen::Vector3f colour;
+    std::vector<const NdtGaussian*> candidates;
+  };
+  std::vector<Sample> samples;
+  for (std::size_t i = 0; i < n; i += step) {
+    if (!cloud.is_coloured(i)) continue;
+    const Eigen::Vector3f& p = cloud.positions[i];
+    const std::optional<CellIndex> c = model_.cell_of(p);
+    if (!c) continue;
+    Sample s{Eigen::Vector3f(cloud.colours[i].r, cloud.colours[i].g, cloud.colours[i].b), {}};
+    for (const NdtGaussian& g : model_.gaussians_in(*c)) {
+      if (!g.has_colour()) continue;
+      const Frame& f = frames_[static_cast<std::size_t>(&g - first)];
+      const Eigen::Vector3f y = f.axes * (p - f.mean);
+      const Eigen::Vector3f out =
+          (y.cwiseAbs() - f.half_width - Eigen::Vector3f::Constant(margin)).cwiseMax(0.0F);
+      if (out.cwiseProduct(f.inv_sigma).squaredNorm() <= 1.0F) {
+        s.candidates.push_back(&g);
+      }
+    }
+    if (!s.candidates.empty()) samples.push_back(std::move(s));
+  }
+  const auto lo = static_cast<float>(params_.white_balance_min_channel);
+  const auto max_factor = static_cast<float>(params_.white_balance_max_factor);
+  Eigen::Vector3f factor = Eigen::Vector3f::Ones();
+  // Twice: the first pass pairs each sample with its candidate nearest in colour as it
+  // was measured, the second with the one nearest after the first correction (a colour
+  // split leaves sub-cells that overlap in space, e.g. a striped floor).
+  for (int pass = 0; pass < 2; ++pass) {
+    std::array<std::vector<float>, 3> ratios;
+    const Eigen::Vector3f inv = factor.cwiseInverse();
+    std::size_t paired = 0;
+    for (const Sample& s : samples) {
+      const Eigen::Vector3f corrected = s.colour.cwiseProduct(inv);
+      const NdtGaussian* best = nullptr;
+      float best_d = std::numeric_limits<float>::infinity();
+      for (const NdtGaussian* g : s.candidates) {
+        const float dist = (g->colour_mean - corrected).squaredNorm();
+        if (dist < best_d) {
+          best_d = dist;
+          best = g;
+        }
+      }
+      ++paired;
+      for (int k = 0; k < 3; ++k) {
+        if (s.colour[k] >= lo && best->colour_mean[k] >= lo) {
+          ratios[static_cast<std::size_t>(k)].push_back(s.colour[k] / best->colour_mean[k]);
+        }
+      }
+    }
+    used = paired;
+    if (paired < params_.white_balance_min_samples) {
+      used = 0;
+      return Eigen::Vector3f::Ones();
+    }
+    for (int k = 0; k < 3; ++k) {
+      std::vector<float>& r = ratios[static_cast<std::size_t>(k)];
+      if (r.size() < params_.white_balance_min_samples) {
+        factor[k] = 1.0F;
+        continue;
+      }
+      const auto mid = r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2);
+      std::nth_element(r.begin(), mid, r.end());
+      factor[k] = std::clamp(*mid, 1.0F / max_factor, max_factor);
+    }
+  }
+  return factor;
 }
 
 void ChangeDetector::label_points(ScanDetection& d) const {
@@ -262,7 +387,11 @@ void ChangeDetector::find_disappeared(ScanDetection& d) const {
   std::vector<Crossing> crossings;
   const VisibilityMap::PassFilter filter = [&](const RayPass& pass) {
     Eigen::Vector3f x;
-    if (!confirm_pass(pass, x)) return false;
+    bool by_samples = false;
+    if (!confirm_pass(pass, x, by_samples)) {
+      if (by_samples) ++d.stats.rejected_by_samples;
+      return false;
+    }
     crossings.push_back({pack(pass.voxel), x, pass.end});
     return true;
   };
@@ -411,6 +540,16 @@ ScanDetection ChangeDetector::detect(const Scan& scan, const Transform& T_model_
   normalised.colours = d.cloud.colours;
   normalised.colour_valid = d.cloud.colour_valid;
   normalise_illumination(normalised, params_.illumination);
+  if (params_.white_balance && model_.has_colour() && normalised.has_colour()) {
+    d.stats.white_balance = estimate_white_balance(normalised, d.stats.white_balance_samples);
+    const Eigen::Vector3f inv = d.stats.white_balance.cwiseInverse();
+    for (Rgb& c : normalised.colours) {
+      const auto apply = [](std::uint8_t v, float k) {
+        return static_cast<std::uint8_t>(std::clamp(std::lround(v * k), 0L, 255L));
+      };
+      c = {apply(c.r, inv[0]), apply(c.g, inv[1]), apply(c.b, inv[2])};
+    }
+  }
   d.scores = model_.query(normalised, query_);  // Sec. V-A, V-B
 
   label_points(d);

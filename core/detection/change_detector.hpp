@@ -23,6 +23,7 @@
 #include "core/detection/change_region.hpp"
 #include "core/ndt/colour_ndt.hpp"
 #include "core/scan/scan.hpp"
+#include "core/visibility/surface_samples.hpp"
 #include "core/visibility/visibility_map.hpp"
 
 namespace patrol {
@@ -76,6 +77,16 @@ struct DetectionParams {
   double planar_ratio = 0.25;
   /// The in-plane shrink of a patch for the crossing test, metres.
   double pass_edge_margin_m = 0.02;
+  /// With the reference returns (SurfaceSamples) a crossing is confirmed only where the
+  /// reference had returns at the crossing and this far from it on both sides along
+  /// both in-plane axes of the patch (for a volumetric Gaussian: both axes across the
+  /// ray), each within one sample cell of the patch's plane (of the crossing, along the
+  /// ray), metres. A Gaussian's support reaches past the real edge of a board or a
+  /// corner, and a ray passing just beyond the edge crosses it there: 3 cm is 3 sigma of
+  /// the laser's range noise (NdtParams::spatial_noise_sigma) plus the sample cell's
+  /// rounding, so a ray grazing a real edge is not taken for one through the surface.
+  /// Negative: the Gaussian test alone (as before the samples).
+  double pass_interior_margin_m = 0.03;
   /// A volumetric Gaussian (a corner the splitting left whole, clutter) is passed when
   /// the ray comes within this many standard deviations of its mean (Mahalanobis) ...
   double pass_max_mahalanobis = 1.5;
@@ -86,6 +97,25 @@ struct DetectionParams {
   double disappeared_min_fraction = 0.6;
   /// ... and at least this many confirmed passes.
   std::uint32_t disappeared_min_passes = 1;
+
+  /// Per-scan white balance before the colour score (beyond the paper): the chromaticity
+  /// normalisation (Sec. IV-B) cancels a gain of the light, not a colour cast, and a
+  /// tinted light moves every surface's chromaticity by about the same factor per
+  /// channel. The factors are estimated robustly (the median per channel of the ratio
+  /// between a current point's normalised colour and the colour mean of the reference
+  /// Gaussian that explains it spatially; unchanged surfaces are most of any scan, so a
+  /// changed poster or object does not move the median) and divided out (a diagonal von
+  /// Kries correction). Off: the paper.
+  bool white_balance = true;
+  /// Points sampled (evenly over the scan) for the estimate.
+  std::size_t white_balance_samples = 4000;
+  /// Fewer explained samples than this: no correction (factors 1).
+  std::size_t white_balance_min_samples = 200;
+  /// A channel below this (RGB 0..255, normalised) in either colour says nothing about
+  /// the ratio: its noise is a large fraction of it.
+  double white_balance_min_channel = 20.0;
+  /// Factors are clamped to [1 / this, this]: a larger cast is not a light but an error.
+  double white_balance_max_factor = 2.0;
 
   /// Clustering: high-difference points (and disappeared cells) are grouped by connected
   /// cells of this edge (26-neighbourhood), metres: two points up to ~1.7 cells apart join.
@@ -132,10 +162,15 @@ struct DetectionStats {
   std::size_t within_tolerance = 0;  ///< spatially flagged but within the tolerance
   std::size_t candidate_passes = 0;  ///< visibility: passes through occupied voxels
   std::size_t rejected_direction = 0;
-  std::size_t rejected_by_ndt = 0;     ///< passes the NDT confirmation refused
-  std::size_t passed_voxels = 0;       ///< voxels with a confirmed pass
-  std::size_t disappeared_voxels = 0;  ///< ... meeting disappeared_min_fraction
-  std::size_t regions_dropped = 0;     ///< clusters below the minimum sizes
+  std::size_t rejected_by_ndt = 0;      ///< passes the NDT confirmation refused
+  std::size_t passed_voxels = 0;        ///< voxels with a confirmed pass
+  std::size_t disappeared_voxels = 0;   ///< ... meeting disappeared_min_fraction
+  std::size_t regions_dropped = 0;      ///< clusters below the minimum sizes
+  std::size_t rejected_by_samples = 0;  ///< passes the NDT took that the reference returns refused
+  /// The white balance divided out of the normalised colours (1, 1, 1: none) and the
+  /// samples it was estimated from.
+  Eigen::Vector3f white_balance = Eigen::Vector3f::Ones();
+  std::size_t white_balance_samples = 0;
 };
 
 /// The detection of one scan.
@@ -169,10 +204,13 @@ inline constexpr const char* kLabelField = "scalar_label";
 /// concurrently.
 class ChangeDetector {
  public:
-  /// `visibility` null: no visibility reasoning (the paper). Throws std::invalid_argument
+  /// `visibility` null: no visibility reasoning (the paper). `surfaces` (may be null:
+  /// the Gaussian test alone) confirms passes through reference surfaces against the
+  /// reference returns; it must outlive the detector. Throws std::invalid_argument
   /// naming a parameter that makes no sense.
   ChangeDetector(const ColourNdt& model, const VisibilityMap* visibility,
-                 std::vector<ReferenceView> views, const DetectionParams& params = {});
+                 std::vector<ReferenceView> views, const DetectionParams& params = {},
+                 const SurfaceSamples* surfaces = nullptr);
 
   const DetectionParams& params() const { return params_; }
   std::span<const ReferenceView> views() const { return views_; }
@@ -202,13 +240,21 @@ class ChangeDetector {
   bool behind_reference_surface(const Eigen::Vector3f& p, const Eigen::Vector3f& seen_along) const;
   // The NDT confirmation of a visibility pass; on success `crossing` is where the ray
   // comes closest to the reference surface.
-  bool confirm_pass(const RayPass& pass, Eigen::Vector3f& crossing) const;
+  bool confirm_pass(const RayPass& pass, Eigen::Vector3f& crossing, bool& by_samples) const;
+  // True when the reference returned points at `x` and `margin` from it along +-a and
+  // +-b, each within one sample cell along `n`.
+  bool sampled_around(const Eigen::Vector3f& x, const Eigen::Vector3f& a, const Eigen::Vector3f& b,
+                      const Eigen::Vector3f& n) const;
+  /// The white balance of `normalised` (model frame, normalised colours): per-channel
+  /// factors current / reference, and the samples used.
+  Eigen::Vector3f estimate_white_balance(const PointCloud& normalised, std::size_t& used) const;
   void label_points(ScanDetection& d) const;
   void find_disappeared(ScanDetection& d) const;
   void build_regions(ScanDetection& d, const Scan& scan) const;
 
   const ColourNdt& model_;
   const VisibilityMap* visibility_;
+  const SurfaceSamples* surfaces_;
   std::vector<ReferenceView> views_;
   DetectionParams params_;
   NdtQueryParams query_;

@@ -14,6 +14,14 @@ VisibilityMap build_visibility(const ReferenceModel& model, const VisibilityPara
   return map;
 }
 
+SurfaceSamples build_surface_samples(const ReferenceModel& model, double cell_m) {
+  SurfaceSamples samples(cell_m);
+  for (std::size_t k = 0; k < model.size(); ++k) {
+    samples.insert(transformed(model.scans()[k].points, model.info(k).T_model_robot).positions);
+  }
+  return samples;
+}
+
 std::vector<ReferenceView> reference_views(const ModelScanInfo& info,
                                            std::span<const ScanImage> images) {
   std::vector<ReferenceView> views;

@@ -8,6 +8,7 @@
 
 #include "core/detection/change_detector.hpp"
 #include "core/model/reference_model.hpp"
+#include "core/visibility/surface_samples.hpp"
 #include "core/visibility/visibility_map.hpp"
 
 namespace patrol {
@@ -16,6 +17,10 @@ namespace patrol {
 /// frame, ModelSettings::scan_cloud_voxel_m) traced from its sensor origin, both carried
 /// into the model frame by the scan's T_model_robot.
 VisibilityMap build_visibility(const ReferenceModel& model, const VisibilityParams& params = {});
+
+/// The reference returns of the model's tour (every reference scan's kept cloud, in the
+/// model frame) as SurfaceSamples for the detector's pass confirmation.
+SurfaceSamples build_surface_samples(const ReferenceModel& model, double cell_m = 0.02);
 
 /// The images of one reference scan as views for evidence crops, posed in the model frame
 /// by the scan's T_model_robot.

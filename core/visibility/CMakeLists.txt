@@ -1,1 +1,2 @@
-target_sources(patrol_core PRIVATE visibility_map.cpp visibility_serialisation.cpp)
+target_sources(patrol_core PRIVATE visibility_map.cpp visibility_serialisation.cpp
+  surface_samples.cpp)

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <set>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,7 @@
 #include "core/detection/report.hpp"
 #include "core/model/model_serialisation.hpp"
 #include "core/scan/colourise.hpp"
+#include "core/serialisation/byte_io.hpp"
 #include "daemon/patrolctl/cli.hpp"
 #include "daemon/patrolctl/patrol_run.hpp"
 #include "hardware/dataset/dataset.hpp"
@@ -127,6 +129,25 @@ std::string fmt_or_dash(const nlohmann::json& j, const char* fmt, double scale =
   return j.is_number() ? format(fmt, j.get<double>() * scale) : std::string("-");
 }
 
+// What a recording's registration depends on: its index's CRC and every file's name and
+// size (the images and clouds are too large to hash on every run; a re-recording
+// rewrites the index).
+std::string recording_fingerprint(const fs::path& dir) {
+  const std::vector<std::uint8_t> index = read_file((dir / "dataset.json").string(), "--work");
+  std::vector<std::string> files;
+  for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) {
+      files.push_back(fs::relative(e.path(), dir).string() + ":" + std::to_string(e.file_size()));
+    }
+  }
+  std::sort(files.begin(), files.end());
+  std::string all;
+  for (const std::string& f : files) all += f + "\n";
+  const auto* bytes = reinterpret_cast<const std::uint8_t*>(all.data());
+  return format("index crc %08x, %zu files crc %08x", crc32(index), files.size(),
+                crc32(std::span<const std::uint8_t>(bytes, all.size())));
+}
+
 }  // namespace
 
 int eval_scene(const std::vector<std::string>& args) {
@@ -142,16 +163,25 @@ int eval_scene(const std::vector<std::string>& args) {
       "patrol-route", po::value<std::string>(), "route of the patrol (default: patrol)")(
       "seed", po::value(&seed), "seed of the simulated sensors (default 1)")(
       "reuse-model", "use the model in the work directory if there is one")(
+      "reuse-poses",
+      "reuse the patrol's registered poses kept in the work directory (poses-PATROL.json) when the "
+      "model, the patrol recording and the estimator are the ones they were registered "
+      "with; new ones are added")(
       "no-visibility", "the paper's detection: no unknown space, no disappeared surfaces")(
       "own-cell", "the paper's NDT query: the point's own cell only, no neighbour cells")(
       "no-tolerance", "no registration tolerance around reference surfaces")(
+      "no-white-balance", "no per-scan white balance before the colour score")(
+      "no-pass-samples",
+      "confirm passes through reference surfaces by the NDT Gaussians alone, not the "
+      "reference returns")(
       "estimator", po::value<std::string>(),
       "ransac (default: RANSAC, then the trimmed SVD) or trimmed-svd (the paper's alone)")(
       "no-scan-outputs", "write only the fused report and map, no per-scan clouds and crops");
   po::variables_map vm;
   if (!parse(args, opt, vm,
              "patrolctl eval --scene FILE [--variant NAME] --json OUT [--work DIR] "
-             "[--no-visibility] [--own-cell] [--no-tolerance] [--estimator E] [--reuse-model]")) {
+             "[--no-visibility] [--own-cell] [--no-tolerance] [--estimator E] [--reuse-model] "
+             "[--reuse-poses] [--no-scan-outputs] [--no-white-balance] [--no-pass-samples]")) {
     return 0;
   }
   const auto t_all = Clock::now();
@@ -199,7 +229,8 @@ int eval_scene(const std::vector<std::string>& args) {
                  model_json.string()});
     timing["model_build_s"] = seconds_since(t0);
   }
-  const ReferenceModel model = deserialise_model(read_file(model_file.string(), "--model"));
+  const std::vector<std::uint8_t> model_bytes = read_file(model_file.string(), "--model");
+  const ReferenceModel model = deserialise_model(model_bytes);
   const nlohmann::json build = nlohmann::json::parse(std::ifstream(model_json));
 
   // 3. The ground truth in the model frame, which is tied to the world at the first
@@ -237,6 +268,14 @@ int eval_scene(const std::vector<std::string>& args) {
     options.detection.query = q;
   }
   if (vm.count("no-tolerance") != 0) options.detection.registration_tolerance_m = 0.0;
+  if (vm.count("no-white-balance") != 0) options.detection.white_balance = false;
+  if (vm.count("no-pass-samples") != 0) options.detection.pass_interior_margin_m = -1.0;
+  if (vm.count("reuse-poses") != 0) {
+    options.registration_cache = work / ("poses-" + patrol_dir.filename().string() + ".json");
+    options.registration_cache_key =
+        format("model crc %08x size %zu; ", crc32(model_bytes), model_bytes.size()) + "patrol " +
+        recording_fingerprint(patrol_dir) + "; estimator " + estimator;
+  }
   const DatasetReader tour(tour_dir);
   const DatasetReader patrol(patrol_dir);
   const PatrolRun run =
@@ -338,6 +377,8 @@ int eval_scene(const std::vector<std::string>& args) {
        {{"visibility", options.use_visibility},
         {"neighbour_cells", vm.count("own-cell") == 0},
         {"registration_tolerance_m", options.detection.registration_tolerance_m},
+        {"white_balance", options.detection.white_balance},
+        {"pass_interior_margin_m", options.detection.pass_interior_margin_m},
         {"estimator", estimator},
         {"seed", seed}}},
       {"rules",

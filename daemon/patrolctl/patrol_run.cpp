@@ -77,6 +77,47 @@ std::vector<ReferenceView> tour_views(const ReferenceModel& model, const Dataset
   return views;
 }
 
+// Registered poses kept between runs (PatrolRunOptions::registration_cache): per scan
+// the registration JSON (with its timings) and the pose in the model frame.
+struct PoseCache {
+  std::string key;
+  nlohmann::json scans = nlohmann::json::object();
+  bool changed = false;
+
+  static PoseCache load(const fs::path& file, const std::string& key) {
+    PoseCache c{key};
+    if (file.empty() || !fs::exists(file)) return c;
+    try {
+      const nlohmann::json j = nlohmann::json::parse(std::ifstream(file));
+      if (j.value("key", std::string()) == key) c.scans = j.at("scans");
+    } catch (const nlohmann::json::exception&) {
+      // A damaged cache is rebuilt.
+    }
+    return c;
+  }
+  void save(const fs::path& file) const {
+    if (file.empty() || !changed) return;
+    write_json(file, {{"key", key}, {"scans", scans}});
+  }
+};
+
+// A 4x4 row-major matrix (JSON numbers round-trip a double exactly).
+nlohmann::json matrix_json(const Transform& T) {
+  nlohmann::json m = nlohmann::json::array();
+  for (int i = 0; i < 4; ++i) {
+    for (int j = 0; j < 4; ++j) m.push_back(T.matrix()(i, j));
+  }
+  return m;
+}
+
+Transform transform_from_matrix_json(const nlohmann::json& m) {
+  Transform T = Transform::Identity();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 4; ++j) T.matrix()(i, j) = m.at(static_cast<std::size_t>(4 * i + j));
+  }
+  return T;
+}
+
 }  // namespace
 
 nlohmann::json registration_scan_json(const ReferenceModel& model, const std::string& id,
@@ -196,22 +237,36 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
   fs::create_directories(out / "regions");
   auto t0 = Clock::now();
   std::optional<VisibilityMap> visibility;
+  std::optional<SurfaceSamples> surfaces;
   if (options.use_visibility) {
     visibility = build_visibility(model, options.visibility);
     run.visibility_bytes = visibility->serialise().size();
   }
   const double visibility_s = seconds_since(t0);
   t0 = Clock::now();
+  if (options.use_visibility && options.detection.pass_interior_margin_m >= 0.0) {
+    surfaces = build_surface_samples(model);
+  }
+  const double surfaces_s = seconds_since(t0);
+  t0 = Clock::now();
   std::vector<ReferenceView> views;
   if (tour != nullptr) views = tour_views(model, *tour);
   const double views_s = seconds_since(t0);
   DetectionParams dp = options.detection;
   dp.use_visibility = options.use_visibility;
-  const ChangeDetector detector(model.ndt(), visibility ? &*visibility : nullptr, views, dp);
+  const ChangeDetector detector(model.ndt(), visibility ? &*visibility : nullptr, views, dp,
+                                surfaces ? &*surfaces : nullptr);
   print_line(format("visibility map: %zu voxels, %zu bytes, built in %.2f s; %zu reference views",
                     visibility ? visibility->voxel_count() : 0U, run.visibility_bytes, visibility_s,
                     views.size()));
+  if (surfaces) {
+    print_line(format("reference surface samples: %zu cells of %.2f m, %zu bytes, built in %.2f s",
+                      surfaces->cell_count(), surfaces->cell_m(), surfaces->memory_bytes(),
+                      surfaces_s));
+  }
 
+  PoseCache cache = PoseCache::load(options.registration_cache, options.registration_cache_key);
+  std::size_t cached = 0;
   Progress progress("detecting", static_cast<int>(patrol.size()));
   std::vector<ScanDetection> kept;  // regions, rays and origin only, for fusion
   double colourise_s = 0.0, features_s = 0.0, register_s = 0.0, detect_s = 0.0, write_s = 0.0;
@@ -224,20 +279,37 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     const double colourise_s_k = seconds_since(t0);
     colourise_s += colourise_s_k;
     progress.update(static_cast<int>(k), "registering " + raw.id);
-    t0 = Clock::now();
-    const ScanFeatures f = extract_features(scan, model.settings().features);
-    const double features_s_k = seconds_since(t0);
-    features_s += features_s_k;
-    t0 = Clock::now();
-    const ModelRegistration r = register_to_model(f, scan.points, model, options.registration);
-    const double register_s_k = seconds_since(t0);
-    register_s += register_s_k;
-    run.registration_scans.push_back(
-        registration_scan_json(model, raw.id, r, scan.T_world_robot_true));
-    run.registration_scans.back()["seconds"] = {
-        {"colourise", colourise_s_k}, {"features", features_s_k}, {"register", register_s_k}};
+    ModelRegistration r;
+    if (const auto hit = cache.scans.find(raw.id); hit != cache.scans.end()) {
+      // A cached pose: only what detection and the report use is restored.
+      r.registration.trusted = (*hit)["json"].at("trusted").get<bool>();
+      r.registration.explanation = (*hit)["json"].at("explanation").get<std::string>();
+      r.T_model_robot = transform_from_matrix_json((*hit)["T_model_robot"]);
+      run.registration_scans.push_back((*hit)["json"]);
+      const nlohmann::json& sec = run.registration_scans.back()["seconds"];
+      features_s += sec.at("features").get<double>();
+      register_s += sec.at("register").get<double>();
+      ++cached;
+    } else {
+      t0 = Clock::now();
+      const ScanFeatures f = extract_features(scan, model.settings().features);
+      const double features_s_k = seconds_since(t0);
+      features_s += features_s_k;
+      t0 = Clock::now();
+      r = register_to_model(f, scan.points, model, options.registration);
+      const double register_s_k = seconds_since(t0);
+      register_s += register_s_k;
+      run.registration_scans.push_back(
+          registration_scan_json(model, raw.id, r, scan.T_world_robot_true));
+      run.registration_scans.back()["seconds"] = {
+          {"colourise", colourise_s_k}, {"features", features_s_k}, {"register", register_s_k}};
+      cache.scans[raw.id] = {{"json", run.registration_scans.back()},
+                             {"T_model_robot", matrix_json(r.T_model_robot)}};
+      cache.changed = true;
+    }
+    const nlohmann::json& sec = run.registration_scans.back()["seconds"];
     print_line(registration_line(run.registration_scans.back()) +
-               format(" (%.2f s)", features_s_k + register_s_k));
+               format(" (%.2f s)", sec["features"].get<double>() + sec["register"].get<double>()));
     if (!r.registration.trusted) {
       // Localisation failed: never change alarms from an untrusted pose.
       print_line(format("scan %s: localisation failed (%s), not detected", raw.id.c_str(),
@@ -267,12 +339,14 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     write_s += seconds_since(t0);
     print_line(
         format("scan %s: %zu regions, %zu appeared / %zu colour / %zu unknown points, "
-               "%zu disappeared voxels (%.2f s)",
+               "%zu disappeared voxels, white balance %.3f %.3f %.3f (%.2f s)",
                raw.id.c_str(), d.regions.size(),
                d.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)],
                d.stats.labels[static_cast<std::size_t>(PointLabel::kColour)],
                d.stats.labels[static_cast<std::size_t>(PointLabel::kUnknown)],
-               d.disappeared_voxels.size(), s));
+               d.disappeared_voxels.size(), static_cast<double>(d.stats.white_balance[0]),
+               static_cast<double>(d.stats.white_balance[1]),
+               static_cast<double>(d.stats.white_balance[2]), s));
     if (hook) hook(scan, r, &d);
     run.detection_scans.push_back(std::move(dj));
     // Fusion needs only the regions, the ray ends and the origin.
@@ -283,6 +357,11 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     kept.push_back(std::move(d));
   }
   progress.finish();
+  cache.save(options.registration_cache);
+  if (cached > 0) {
+    print_line(format("%zu of %zu poses from %s (their registration times are the recorded ones)",
+                      cached, patrol.size(), options.registration_cache.string().c_str()));
+  }
 
   t0 = Clock::now();
   run.fusion = fuse_detections(kept, options.fusion);
@@ -298,6 +377,8 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
   const double n = std::max<double>(1.0, static_cast<double>(patrol.size()));
   const double nt = std::max<double>(1.0, static_cast<double>(run.trusted));
   run.timing = {{"visibility_build_s", visibility_s},
+                {"surface_samples_build_s", surfaces_s},
+                {"surface_samples_bytes", surfaces ? surfaces->memory_bytes() : 0U},
                 {"reference_views_s", views_s},
                 {"colourise_s_per_scan", colourise_s / n},
                 {"features_s_per_scan", features_s / n},

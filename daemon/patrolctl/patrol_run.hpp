@@ -31,6 +31,13 @@ struct PatrolRunOptions {
   bool use_visibility = true;
   /// Write the per-scan difference clouds and crops (the fused report and map always).
   bool per_scan_outputs = true;
+  /// A file of registered poses to reuse and extend (empty: none). Registration is most
+  /// of a patrol run's time; `patrolctl eval --reuse-poses` keeps the poses here so that
+  /// re-runs of detection and fusion take a minute. The file is used only when its
+  /// `key` equals registration_cache_key, which the caller derives from everything the
+  /// poses depend on (model bytes, patrol recording, registration options).
+  std::filesystem::path registration_cache;
+  std::string registration_cache_key;
 };
 
 /// Called for every scan after its detection (null when localisation failed), before its

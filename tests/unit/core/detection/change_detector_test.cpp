@@ -96,19 +96,25 @@ TEST(ChangeDetector, RemovedBoxDisappears) {
   }
 }
 
-TEST(ChangeDetector, RecolouredPatchIsColour) {
-  const Patrol& p = patrol();
-  const ScanDetection& d = p.da;
+// The points of `d` inside the recoloured patch by 3 cm (colour bleeds across its edge
+// within a cell).
+std::vector<std::size_t> patch_interior(const ScanDetection& d) {
   std::vector<std::size_t> patch;
   for (std::size_t i = 0; i < d.cloud.size(); ++i) {
     const Eigen::Vector3d q = d.cloud.positions[i].cast<double>();
-    // Inside the patch by 3 cm (colour bleeds across its edge within a cell).
     if (kPatch.exteriorDistance(q) == 0.0 && q.y() > kPatch.min().y() + 0.03 &&
         q.y() < kPatch.max().y() - 0.03 && q.z() > kPatch.min().z() + 0.03 &&
         q.z() < kPatch.max().z() - 0.03) {
       patch.push_back(i);
     }
   }
+  return patch;
+}
+
+TEST(ChangeDetector, RecolouredPatchIsColour) {
+  const Patrol& p = patrol();
+  const ScanDetection& d = p.da;
+  const std::vector<std::size_t> patch = patch_interior(d);
   ASSERT_GT(patch.size(), 200U);
   EXPECT_GE(count_label(d, patch, PointLabel::kColour), patch.size() * 95 / 100);
   EXPECT_EQ(count_label(d, patch, PointLabel::kAppeared), 0U);
@@ -268,6 +274,171 @@ TEST(DetectionParamsValidation, NamesTheBadParameter) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("spatial_threshold"), std::string::npos);
   }
+}
+
+// ---------------------------------------------------------------- pass confirmation
+
+namespace overhang_test {
+
+// A vertical board in the plane x = 2.23 (inside one 0.5 m NDT cell and one 0.1 m voxel
+// along x), z 0.05..0.45, y 0..kEdge, sampled on a 1 cm grid and, as a laser at a
+// slant samples the ends of a board, twenty times as densely in 5 cm strips at both
+// ends: its Gaussian's deviation along y is then larger than a uniform board's and
+// its support (sqrt(3) sigma) reaches past the real edge.
+constexpr float kBoardX = 2.23F;
+constexpr float kEdge = 0.33F;  // inside the voxel y 0.3..0.4
+const Eigen::Vector3f kRefOrigin(0.0F, 0.15F, 0.25F);
+
+std::vector<Eigen::Vector3f> board() {
+  std::vector<Eigen::Vector3f> p;
+  for (int iy = 0; iy <= 33; ++iy) {
+    for (int iz = 5; iz <= 45; ++iz) {
+      const float y = 0.01F * static_cast<float>(iy);
+      const int copies = (y < 0.05F || y > kEdge - 0.05F) ? 20 : 1;
+      for (int k = 0; k < copies; ++k) {
+        // Spread the copies over the 1 cm square so the covariance stays well posed.
+        const float dy = 0.0005F * static_cast<float>(k % 5);
+        const float dz = 0.0005F * static_cast<float>(k / 5);
+        p.emplace_back(kBoardX, std::min(y + dy, kEdge), 0.01F * static_cast<float>(iz) + dz);
+      }
+    }
+  }
+  return p;
+}
+
+struct Fixture {
+  ColourNdt ndt;
+  VisibilityMap visibility;
+  SurfaceSamples samples;
+};
+
+const Fixture& fixture() {
+  static const Fixture f = [] {
+    Fixture x{ColourNdt(), VisibilityMap(), SurfaceSamples()};
+    PointCloud cloud;
+    for (const Eigen::Vector3f& p : board()) cloud.push_back(p, Rgb{128, 128, 128});
+    x.ndt = build_colour_ndt(cloud).model;
+    x.visibility.insert_scan(kRefOrigin, cloud.positions);
+    x.samples.insert(cloud.positions);
+    return x;
+  }();
+  return f;
+}
+
+// A patrol scan from (0, y0, 0.25) whose returns lie on a wall at x = 3.2 around
+// (y0 +- 3 cm, z 0.15..0.35): the rays cross the board's plane near y0.
+Scan scan_through(float y0) {
+  Scan s;
+  s.id = "through";
+  s.sensor_origin = Eigen::Vector3d(0.0, y0, 0.25);
+  for (int iy = -3; iy <= 3; ++iy) {
+    for (int iz = 15; iz <= 35; ++iz) {
+      s.points.push_back(
+          {3.2F, y0 + 0.01F * static_cast<float>(iy) * 1.5F, 0.01F * static_cast<float>(iz)},
+          Rgb{128, 128, 128});
+    }
+  }
+  return s;
+}
+
+}  // namespace overhang_test
+
+TEST(PassConfirmation, ARayPastAnOverhangingGaussianIsNotDisappeared) {
+  using namespace overhang_test;
+  const Fixture& f = fixture();
+  // The premise: one Gaussian, whose support along y reaches past the edge by more
+  // than the 3 cm at which the rays pass it.
+  ASSERT_EQ(f.ndt.gaussians().size(), 1U);
+  const NdtGaussian& g = f.ndt.gaussians()[0];
+  const float reach = g.mean.y() + std::sqrt(3.0F * g.covariance(1, 1));
+  ASSERT_GT(reach, kEdge + 0.05F) << "the board's Gaussian does not overhang its edge";
+
+  DetectionParams gaussian_only;
+  gaussian_only.pass_interior_margin_m = -1.0;
+  const ChangeDetector by_ndt(f.ndt, &f.visibility, {}, gaussian_only, &f.samples);
+  const ChangeDetector by_samples(f.ndt, &f.visibility, {}, DetectionParams{}, &f.samples);
+
+  // 3 cm past the real edge: inside the Gaussian's patch, outside the board.
+  const Scan past = scan_through(kEdge + 0.03F);
+  const ScanDetection a = by_ndt.detect(past, Transform::Identity());
+  ASSERT_GT(a.stats.disappeared_voxels, 0U) << "the Gaussian test alone should be fooled";
+  const ScanDetection b = by_samples.detect(past, Transform::Identity());
+  EXPECT_EQ(b.stats.disappeared_voxels, 0U);
+  EXPECT_GT(b.stats.rejected_by_samples, 0U);
+  EXPECT_TRUE(b.disappeared_points.empty());
+}
+
+TEST(PassConfirmation, ARayThroughTheMiddleOfAVanishedBoardIsDisappeared) {
+  using namespace overhang_test;
+  const Fixture& f = fixture();
+  const ChangeDetector detector(f.ndt, &f.visibility, {}, DetectionParams{}, &f.samples);
+  // The board is gone: rays from its reference side now reach the wall behind it.
+  const ScanDetection d = detector.detect(scan_through(0.16F), Transform::Identity());
+  EXPECT_GT(d.stats.disappeared_voxels, 0U);
+  EXPECT_EQ(d.stats.rejected_by_samples, 0U);
+  ASSERT_FALSE(d.disappeared_points.empty());
+  for (const Eigen::Vector3f& x : d.disappeared_points.positions) {
+    EXPECT_NEAR(x.x(), kBoardX, 0.02F);  // crossings on the board's plane (its noise floor)
+  }
+}
+
+// ---------------------------------------------------------------- white balance
+
+namespace {
+
+// The patrol light of the simulator: darker and tinted.
+Scan tinted(Scan s, const Eigen::Vector3f& tint) {
+  for (Rgb& c : s.points.colours) {
+    const auto f = [](std::uint8_t v, float k) {
+      return static_cast<std::uint8_t>(std::clamp(std::lround(v * k), 0L, 255L));
+    };
+    c = {f(c.r, tint[0]), f(c.g, tint[1]), f(c.b, tint[2])};
+  }
+  return s;
+}
+
+std::size_t count_all(const ScanDetection& d, PointLabel l) {
+  return d.stats.labels[static_cast<std::size_t>(l)];
+}
+
+}  // namespace
+
+TEST(WhiteBalance, ATintedScanOfTheUnchangedRoomIsBalancedBack) {
+  const Eigen::Vector3f tint = Eigen::Vector3f(1.1F, 1.0F, 0.8F) * 0.72F;
+  const Scan s = tinted(make_scan(reference_room(), kPoseC, "C", 9), tint);
+  DetectionParams off;
+  off.white_balance = false;
+  const ScanDetection raw = detector(off).detect(s, kPoseC.T_model_robot());
+  const ScanDetection wb = detector().detect(s, kPoseC.T_model_robot());
+  // Chromaticity keeps the tint over the luma of a grey surface:
+  // Y(tint) / 0.72 = 0.299 * 1.1 + 0.587 + 0.114 * 0.8 = 1.0071.
+  const Eigen::Vector3f expected = Eigen::Vector3f(1.1F, 1.0F, 0.8F) / 1.0071F;
+  // The room's surfaces are coloured, not grey, and 8-bit rounding: 2% of the factor.
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(wb.stats.white_balance[k], expected[k], 0.02F) << k;
+  EXPECT_GT(wb.stats.white_balance_samples, 1000U);
+  // Without the correction the tint is a colour change nearly everywhere; with it, on
+  // almost no point (edges where a cell's colours mix).
+  const std::size_t n = s.points.size();
+  EXPECT_GT(count_all(raw, PointLabel::kColour), n / 4);
+  EXPECT_LT(count_all(wb, PointLabel::kColour), n / 100);
+  EXPECT_TRUE(std::none_of(wb.regions.begin(), wb.regions.end(),
+                           [](const ChangeRegion& r) { return r.kind == RegionKind::kColour; }));
+}
+
+TEST(WhiteBalance, ARealColourChangeSurvivesTheBalance) {
+  const Patrol& p = patrol();
+  const Eigen::Vector3f tint = Eigen::Vector3f(1.1F, 1.0F, 0.8F) * 0.72F;
+  const ScanDetection d = detector().detect(tinted(p.a, tint), kPoseA.T_model_robot());
+  // The red patch is a few percent of the scan: the median does not follow it.
+  const Eigen::Vector3f expected = Eigen::Vector3f(1.1F, 1.0F, 0.8F) / 1.0071F;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(d.stats.white_balance[k], expected[k], 0.02F) << k;
+  const std::vector<std::size_t> patch = patch_interior(d);
+  ASSERT_GT(patch.size(), 200U);
+  // As in RecolouredPatchIsColour, under the untinted light.
+  EXPECT_GE(count_label(d, patch, PointLabel::kColour), patch.size() * 95 / 100);
+  const auto found = regions_near(d, kPatch, 0.05);
+  ASSERT_EQ(found.size(), 1U);
+  EXPECT_EQ(found.front()->kind, RegionKind::kColour);
 }
 
 }  // namespace
