@@ -164,7 +164,8 @@ int eval_scene(const std::vector<std::string>& args) {
       "seed", po::value(&seed), "seed of the simulated sensors (default 1)")(
       "reuse-model", "use the model in the work directory if there is one")(
       "reuse-poses",
-      "reuse the patrol's registered poses kept in the work directory (poses-PATROL.json) when the "
+      "reuse the patrol's registered poses kept in the work directory "
+      "(poses-PATROL-ESTIMATOR.json) when the "
       "model, the patrol recording and the estimator are the ones they were registered "
       "with; new ones are added")(
       "no-visibility", "the paper's detection: no unknown space, no disappeared surfaces")(
@@ -271,7 +272,8 @@ int eval_scene(const std::vector<std::string>& args) {
   if (vm.count("no-white-balance") != 0) options.detection.white_balance = false;
   if (vm.count("no-pass-samples") != 0) options.detection.pass_interior_margin_m = -1.0;
   if (vm.count("reuse-poses") != 0) {
-    options.registration_cache = work / ("poses-" + patrol_dir.filename().string() + ".json");
+    options.registration_cache =
+        work / ("poses-" + patrol_dir.filename().string() + "-" + estimator + ".json");
     options.registration_cache_key =
         format("model crc %08x size %zu; ", crc32(model_bytes), model_bytes.size()) + "patrol " +
         recording_fingerprint(patrol_dir) + "; estimator " + estimator;
