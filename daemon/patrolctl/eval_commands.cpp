@@ -468,11 +468,13 @@ int eval_scene(const std::vector<std::string>& args) {
              points.unknown_positive));
   print_line(format(
       "timing: per scan %.2f s colourise, %.2f s features, %.2f s registration, "
-      "%.2f s detection (worst %.2f s); fusion %.2f s; peak memory %.0f MB; "
+      "%.2f s detection (worst %.2f s; CPU %.2f s, worst %.2f s); fusion %.2f s; "
+      "peak memory %.0f MB; "
       "model %.1f MB; total %.0f s",
       timing["colourise_s_per_scan"].get<double>(), timing["features_s_per_scan"].get<double>(),
       timing["register_s_per_scan"].get<double>(), timing["detect_s_per_scan"].get<double>(),
-      timing["detect_s_max"].get<double>(), timing["fusion_s"].get<double>(),
+      timing["detect_s_max"].get<double>(), timing["detect_cpu_s_per_scan"].get<double>(),
+      timing["detect_cpu_s_max"].get<double>(), timing["fusion_s"].get<double>(),
       static_cast<double>(timing["peak_memory_bytes"].get<std::size_t>()) / 1e6,
       static_cast<double>(timing["model_bytes"].get<std::size_t>()) / 1e6,
       timing["total_s"].get<double>()));

@@ -1,6 +1,7 @@
 #include "daemon/patrolctl/patrol_run.hpp"
 
 #include <sys/resource.h>
+#include <time.h>
 
 #include <chrono>
 #include <fstream>
@@ -224,6 +225,12 @@ std::string registration_summary_line(const nlohmann::json& summary) {
                        summary["seconds_per_scan"].get<double>());
 }
 
+double thread_cpu_s() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
 std::size_t peak_memory_bytes() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -271,6 +278,9 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
   std::vector<ScanDetection> kept;  // regions, rays and origin only, for fusion
   double colourise_s = 0.0, features_s = 0.0, register_s = 0.0, detect_s = 0.0, write_s = 0.0;
   double detect_max_s = 0.0;
+  // Detection is single-threaded: its thread's CPU time is what it costs, whatever else
+  // the machine runs (the wall time swings several-fold on a shared machine).
+  double detect_cpu_s = 0.0, detect_cpu_max_s = 0.0;
   for (std::size_t k = 0; k < patrol.size(); ++k) {
     progress.update(static_cast<int>(k), "reading " + patrol.scan_ids()[k]);
     const RawScan raw = patrol.read(k);
@@ -321,10 +331,14 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     ++run.trusted;
     progress.update(static_cast<int>(k), "detecting " + raw.id);
     t0 = Clock::now();
+    const double cpu0 = thread_cpu_s();
     ScanDetection d = detector.detect(scan, r.T_model_robot);
     const double s = seconds_since(t0);
+    const double cpu = thread_cpu_s() - cpu0;
     detect_s += s;
     detect_max_s = std::max(detect_max_s, s);
+    detect_cpu_s += cpu;
+    detect_cpu_max_s = std::max(detect_cpu_max_s, cpu);
     t0 = Clock::now();
     nlohmann::json dj = to_json(d);
     dj["detected"] = true;
@@ -385,6 +399,8 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
                 {"register_s_per_scan", register_s / n},
                 {"detect_s_per_scan", detect_s / nt},
                 {"detect_s_max", detect_max_s},
+                {"detect_cpu_s_per_scan", detect_cpu_s / nt},
+                {"detect_cpu_s_max", detect_cpu_max_s},
                 {"fusion_s", fusion_s},
                 {"write_s", write_s},
                 {"peak_memory_bytes", peak_memory_bytes()},
@@ -396,11 +412,12 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
   write_json(out / "report.json", report);
   std::size_t alarms = 0;
   for (const ChangeRegion& r : run.fusion.regions) alarms += r.transient ? 0U : 1U;
-  print_line(format(
-      "%zu of %zu scans localised; %zu regions after fusion (%zu transient); "
-      "detection %.2f s per scan (worst %.2f s); report in %s",
-      run.trusted, patrol.size(), run.fusion.regions.size(), run.fusion.regions.size() - alarms,
-      detect_s / nt, detect_max_s, (out / "report.json").string().c_str()));
+  print_line(
+      format("%zu of %zu scans localised; %zu regions after fusion (%zu transient); "
+             "detection %.2f s per scan (worst %.2f s), CPU %.2f s (worst %.2f s); report in %s",
+             run.trusted, patrol.size(), run.fusion.regions.size(),
+             run.fusion.regions.size() - alarms, detect_s / nt, detect_max_s, detect_cpu_s / nt,
+             detect_cpu_max_s, (out / "report.json").string().c_str()));
   return run;
 }
 

@@ -78,6 +78,9 @@ nlohmann::json registration_summary_json(const nlohmann::json& scans, double sec
 /// The one-line report of a registration_summary_json.
 std::string registration_summary_line(const nlohmann::json& summary);
 
+/// CPU time of the calling thread, seconds.
+double thread_cpu_s();
+
 /// Peak resident memory of this process so far, bytes.
 std::size_t peak_memory_bytes();
 
