@@ -55,9 +55,12 @@ class PipelineService {
   virtual std::optional<std::string> model_cloud_ply(std::int64_t model_id,
                                                      std::optional<double> voxel_m) = 0;
 
-  // Patrol: POST /patrols, GET /patrols/{id}, POST /patrols/{id}/scans,
+  // Patrol: POST /patrols, GET /patrols, GET /patrols/{id}, POST /patrols/{id}/scans,
   // POST /patrols/{id}/finish, POST /patrols/{id}/run (simulation only).
   virtual nlohmann::json start_patrol(std::int64_t model_id, const Principal& by) = 0;
+  /// Newest first; `state` "running", "finished" or "failed" (checked by the route).
+  virtual storage::Page<nlohmann::json> list_patrols(int limit, std::optional<std::int64_t> cursor,
+                                                     const std::optional<std::string>& state) = 0;
   virtual std::optional<nlohmann::json> find_patrol(std::int64_t id) = 0;
   virtual std::int64_t patrol_scan(std::int64_t patrol_id, std::optional<PoseInput> odometry,
                                    const Principal& by) = 0;

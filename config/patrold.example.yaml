@@ -13,6 +13,28 @@ hardware:
     scene: hardware/sim/scenes/paper_lab.json
     variant: reference          # reference | changed | relit (PUT /api/v1/sim/world switches it)
     seed: 1                     # sensor noise and odometry drift
+  acquisition:                  # one stop (paper Sec. VI-B), both modes
+    sweep_pans_deg: [-60, 0, 60]
+    tilt_from_deg: -40
+    tilt_to_deg: 30
+    sweep_tilt_speed_deg_s: 10
+    image_pans_deg: [-90, -60, -30, 0, 30, 60, 90]
+    image_tilt_deg: -5
+  # The real devices (mode: devices); docs/configuration.md.
+  laser:
+    device: /dev/ttyUSB0        # SICK LMS 200; better /dev/serial/by-id/...
+    baud: 500000                # 9600 | 19200 | 38400 | 500000 (RS-422)
+    fov_deg: 100                # 100 | 180
+    resolution_deg: 0.25        # 0.25 (100 deg only) | 0.5 | 1
+  pantilt:
+    driver: ptu                 # ptu (FLIR / DP) | powercube (Amtec)
+    device: /dev/ttyUSB1
+    baud: 9600
+  camera:
+    source: "v4l2:0"            # v4l2:N | v4l2:/dev/videoN | gstreamer:... | rtsp://... | images:/dir/img_%04d.png | "" (none)
+    settle_frames: 2
+  # calibration: /etc/patrold/calibration.json  # default: built in (the simulated rig's)
+  poll_ms: 1000                 # idle probe and reconnection period
 api:
   io_threads: 2
   allow_anonymous_loopback: true

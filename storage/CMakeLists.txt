@@ -7,6 +7,7 @@ add_library(patrol_storage
   database.cpp
   detection_repository.cpp
   event_log.cpp
+  evidence_json.cpp
   job_repository.cpp
   migrations.cpp
   model_repository.cpp

@@ -2,6 +2,8 @@
 
 #include <SQLiteCpp/Statement.h>
 
+#include <limits>
+
 #include "storage/event_log.hpp"
 #include "storage/sql_values.hpp"
 
@@ -20,15 +22,19 @@ DetectionOutcome parse_outcome(const std::string& s) {
   return DetectionOutcome::kFailed;
 }
 
-std::optional<PatrolRecord> find_patrol_in(SQLite::Database& c, std::int64_t id) {
-  SQLite::Statement q(c,
-                      "SELECT id, model_id, state, created_at, finished_at FROM patrols WHERE "
-                      "id = ?");
-  q.bind(1, id);
-  if (!q.executeStep()) return std::nullopt;
+constexpr const char* kPatrolColumns = "id, model_id, state, created_at, finished_at";
+
+PatrolRecord read_patrol(SQLite::Statement& q) {
   return PatrolRecord{q.getColumn(0).getInt64(), q.getColumn(1).getInt64(),
                       parse_patrol_state(q.getColumn(2).getString()), q.getColumn(3).getDouble(),
                       optional_double(q.getColumn(4))};
+}
+
+std::optional<PatrolRecord> find_patrol_in(SQLite::Database& c, std::int64_t id) {
+  SQLite::Statement q(c, std::string("SELECT ") + kPatrolColumns + " FROM patrols WHERE id = ?");
+  q.bind(1, id);
+  if (!q.executeStep()) return std::nullopt;
+  return read_patrol(q);
 }
 
 constexpr const char* kDetectionColumns =
@@ -102,6 +108,27 @@ PatrolRecord DetectionRepository::start_patrol(std::int64_t model_id, double now
 
 std::optional<PatrolRecord> DetectionRepository::find_patrol(std::int64_t id) {
   return db_.read([&](SQLite::Database& c) { return find_patrol_in(c, id); });
+}
+
+Page<PatrolRecord> DetectionRepository::list_patrols(int limit, std::optional<std::int64_t> cursor,
+                                                     std::optional<PatrolState> state) {
+  return db_.read([&](SQLite::Database& c) {
+    SQLite::Statement q(c, std::string("SELECT ") + kPatrolColumns +
+                               " FROM patrols WHERE id < ? AND (? IS NULL OR state = ?) "
+                               "ORDER BY id DESC LIMIT ?");
+    q.bind(1, cursor.value_or(std::numeric_limits<std::int64_t>::max()));
+    if (state) {
+      q.bind(2, to_string(*state));
+      q.bind(3, to_string(*state));
+    } else {
+      q.bind(2);
+      q.bind(3);
+    }
+    q.bind(4, limit + 1);
+    std::vector<PatrolRecord> rows;
+    while (q.executeStep()) rows.push_back(read_patrol(q));
+    return make_page(std::move(rows), limit);
+  });
 }
 
 PatrolRecord DetectionRepository::end_patrol(std::int64_t id, PatrolState state, double now) {

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "storage/database.hpp"
+#include "storage/page.hpp"
 
 namespace patrol::storage {
 
@@ -53,6 +54,10 @@ class DetectionRepository {
 
   PatrolRecord start_patrol(std::int64_t model_id, double now);
   std::optional<PatrolRecord> find_patrol(std::int64_t id);
+  /// Patrols newest first, `limit` per page from below `cursor` (an id), optionally only
+  /// those in `state`.
+  Page<PatrolRecord> list_patrols(int limit, std::optional<std::int64_t> cursor,
+                                  std::optional<PatrolState> state = std::nullopt);
   /// running -> finished or failed.
   PatrolRecord end_patrol(std::int64_t id, PatrolState state, double now);
 

@@ -224,6 +224,24 @@ void add_pipeline_routes(Router& router, RouteDeps& deps) {
                 return res;
               }});
 
+  router.add({http::verb::get, "/api/v1/patrols", Role::kViewer, [&deps](RouteContext& c) {
+                const PageRequest page = page_request(c.target, c.limits);
+                std::optional<std::string> state;
+                if (const auto it = c.target.query.find("state"); it != c.target.query.end()) {
+                  if (it->second != "running" && it->second != "finished" &&
+                      it->second != "failed") {
+                    throw std::move(bad_request("query parameter 'state' must be running, "
+                                                "finished or failed, not '" +
+                                                it->second + "'")
+                                        .with("parameter", "state"));
+                  }
+                  state = it->second;
+                }
+                const auto patrols = pipeline(deps).list_patrols(page.limit, page.cursor, state);
+                return json_response(c.request, http::status::ok,
+                                     page_json(patrols, [](const nlohmann::json& p) { return p; }));
+              }});
+
   router.add({http::verb::get, "/api/v1/patrols/{id}", Role::kViewer, [&deps](RouteContext& c) {
                 const std::int64_t id = c.id("id", "patrol");
                 const auto patrol = pipeline(deps).find_patrol(id);

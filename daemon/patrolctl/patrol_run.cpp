@@ -16,6 +16,7 @@
 #include "core/scan/calibration.hpp"
 #include "core/scan/colourise.hpp"
 #include "daemon/patrolctl/cli.hpp"
+#include "storage/evidence_json.hpp"
 
 namespace patrol::cli {
 namespace {
@@ -82,28 +83,13 @@ std::vector<ReferenceView> tour_views(const ReferenceModel& model, const Dataset
 nlohmann::json registration_scan_json(const ReferenceModel& model, const std::string& id,
                                       const ModelRegistration& r,
                                       const std::optional<Transform>& T_world_true) {
-  const RegistrationResult& g = r.registration;
-  const RegistrationEvidence& e = g.evidence;
-  nlohmann::json s = {
-      {"scan", id},
-      {"reference_scan", g.reference ? nlohmann::json(g.reference_id) : nlohmann::json(nullptr)},
-      {"trusted", g.trusted},
-      {"reason", to_string(g.reason)},
-      {"explanation", g.explanation},
-      {"similarity", e.similarity},
-      {"matches", e.matches},
-      {"correspondences", e.correspondences},
-      {"inliers", e.inliers},
-      {"rmse_m", e.inlier_rmse_m},
-      {"overlap", e.overlap},
-      {"translation_std_m", e.translation_std_m},
-      {"rotation_std_deg", e.rotation_std_deg},
-      {"translation_error_m", nullptr},
-      {"rotation_error_deg", nullptr},
-      {"model_translation_error_m", nullptr},
-      {"model_rotation_error_deg", nullptr},
-      {"T_ref_current", pose_json(g.T_ref_current)},
-      {"T_model_robot", pose_json(r.T_model_robot)}};
+  nlohmann::json s = {{"scan", id}};
+  s.update(storage::to_json(r.registration));
+  s["translation_error_m"] = nullptr;
+  s["rotation_error_deg"] = nullptr;
+  s["model_translation_error_m"] = nullptr;
+  s["model_rotation_error_deg"] = nullptr;
+  s["T_model_robot"] = pose_json(r.T_model_robot);
   if (const auto errors = registration_errors(model, r, T_world_true)) {
     s["translation_error_m"] = errors->relative.translation_m;
     s["rotation_error_deg"] = errors->relative.rotation_deg;

@@ -7,6 +7,7 @@
 #include <boost/asio/ip/address.hpp>
 #include <boost/asio/signal_set.hpp>
 #include <boost/asio/steady_timer.hpp>
+#include <cmath>
 #include <cstdlib>
 #include <future>
 #include <thread>
@@ -17,6 +18,7 @@
 #include "api/router.hpp"
 #include "api/routes/routes.hpp"
 #include "api/server.hpp"
+#include "daemon/service/device_hardware.hpp"
 #include "daemon/service/job_pool.hpp"
 #include "daemon/service/logging.hpp"
 #include "daemon/service/operations.hpp"
@@ -24,6 +26,7 @@
 #include "daemon/service/sim_hardware.hpp"
 #include "daemon/service/systemd_notify.hpp"
 #include "daemon/webhooks/dispatcher.hpp"
+#include "hardware/dataset/dataset.hpp"
 #include "storage/counts.hpp"
 #include "storage/database.hpp"
 #include "storage/event_log.hpp"
@@ -83,6 +86,50 @@ void describe_metrics(api::Metrics& metrics) {
                    "Websocket clients dropped because they stopped reading");
   metrics.describe("patrol_hardware_up", T::kGauge,
                    "1 when the hardware of the configured mode is available");
+}
+
+DeviceHardwareParams device_params(const Config& config, const AcquisitionParams& acquisition) {
+  DeviceHardwareParams p;
+  p.laser.device = config.laser_device;
+  switch (config.laser_baud) {
+    case 9600:
+      p.laser.baud = sick::BaudRate::k9600;
+      break;
+    case 19200:
+      p.laser.baud = sick::BaudRate::k19200;
+      break;
+    case 38400:
+      p.laser.baud = sick::BaudRate::k38400;
+      break;
+    default:
+      p.laser.baud = sick::BaudRate::k500000;
+      break;
+  }
+  p.laser.variant = {static_cast<std::uint16_t>(config.laser_fov_deg),
+                     static_cast<std::uint16_t>(std::lround(config.laser_resolution_deg * 100))};
+  p.pantilt_driver = config.pantilt_driver;
+  p.ptu.device = config.pantilt_device;
+  p.ptu.baud = config.pantilt_baud;
+  p.powercube.device = config.pantilt_device;
+  p.powercube.baud = config.pantilt_baud;
+  if (config.calibration_file) {
+    try {
+      p.calibration = read_calibration_file(*config.calibration_file);
+    } catch (const DatasetError& e) {
+      throw ConfigError(std::string("hardware.calibration: ") + e.what());
+    }
+  }
+  if (!config.camera_source.empty()) {
+    try {
+      p.camera = drivers::parse_camera_source(config.camera_source);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(std::string("hardware.camera.source: ") + e.what());
+    }
+    p.camera->settle_frames = config.camera_settle_frames;
+  }
+  p.acquisition = acquisition;
+  p.poll = config.hardware_poll;
+  return p;
 }
 
 }  // namespace
@@ -190,8 +237,13 @@ int run_daemon(const Config& config, const std::optional<std::filesystem::path>&
                         unix_now);
 
   // The hardware: in simulation the scene's world and the simulated rig, owned by one
-  // thread. It is up (world built) before READY=1.
-  std::unique_ptr<SimHardware> hardware;
+  // thread. It is up (world built) before READY=1. On real devices the drivers are
+  // opened once the pipeline listens to their health, so a device absent at start is a
+  // hardware.fault like any other, and the daemon serves regardless.
+  std::unique_ptr<Hardware> hardware;
+  DeviceHardware* devices = nullptr;
+  AcquisitionParams acquisition = config.acquisition;
+  acquisition.images_optional = true;  // without the camera a stop is spatial only
   if (config.hardware_mode == "sim") {
     notifier.status("building the simulated world");
     const auto t0 = std::chrono::steady_clock::now();
@@ -199,18 +251,30 @@ int run_daemon(const Config& config, const std::optional<std::filesystem::path>&
     hp.scene = config.sim_scene;
     hp.variant = config.sim_variant;
     hp.seed = config.sim_seed;
-    hardware = std::make_unique<SimHardware>(hp);
+    hp.acquisition = acquisition;
+    auto sim = std::make_unique<SimHardware>(hp);
     log()->info("simulated hardware up: scene '{}' ({}), variant '{}', built in {:.1f} s",
-                hardware->scene().name, config.sim_scene.string(), config.sim_variant,
+                sim->scene().name, config.sim_scene.string(), config.sim_variant,
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    hardware = std::move(sim);
     metrics.set("patrol_hardware_up", {{"mode", config.hardware_mode}}, 1);
   } else {
-    log()->warn(
-        "hardware.mode 'devices': the acquisition pipeline drives simulated devices "
-        "only so far; acquisitions are answered 503");
+    auto real = std::make_unique<DeviceHardware>(device_params(config, acquisition));
+    devices = real.get();
+    hardware = std::move(real);
   }
   Pipeline pipeline(db, jobs, hardware.get(), PipelineParams{}, unix_now, events_committed,
                     metrics);
+  if (devices != nullptr) {
+    notifier.status("opening the devices");
+    devices->start();
+    const auto down = devices->unavailable();
+    log()->info("devices: laser on {}, pan-tilt ({}) on {}, camera '{}'; {} unavailable",
+                config.laser_device, config.pantilt_driver, config.pantilt_device,
+                config.camera_source, down.size());
+    metrics.set("patrol_hardware_up", {{"mode", config.hardware_mode}},
+                down.count("laser") + down.count("pan-tilt") == 0 ? 1 : 0);
+  }
   operations.set_pipeline(&pipeline);
 
   metrics.add_collector([&db, &hub](api::Metrics& m) {

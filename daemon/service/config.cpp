@@ -98,6 +98,32 @@ Setter string_list(std::vector<std::string> Config::*field) {
   };
 }
 
+Setter text(std::string Config::*field, const char* what, bool may_be_empty) {
+  return [field, what, may_be_empty](const YAML::Node& n, Config& c, const std::string& where) {
+    const auto v = scalar<std::string>(n, where, what);
+    if (v.empty() && !may_be_empty) throw ConfigError(where + ": must not be empty");
+    c.*field = v;
+  };
+}
+
+template <typename Get>
+Setter number_list_at(Get get, double min, double max, bool may_be_empty) {
+  return [get, min, max, may_be_empty](const YAML::Node& n, Config& c, const std::string& where) {
+    if (!n.IsSequence()) throw ConfigError(where + ": must be a list of numbers");
+    std::vector<double> out;
+    for (const auto& item : n) {
+      const auto v = scalar<double>(item, where, "a number");
+      if (!(v >= min && v <= max)) {
+        throw ConfigError(where + ": " + std::to_string(v) + " is outside " + std::to_string(min) +
+                          ".." + std::to_string(max));
+      }
+      out.push_back(v);
+    }
+    if (out.empty() && !may_be_empty) throw ConfigError(where + ": must not be empty");
+    get(c, std::move(out));
+  };
+}
+
 using ms = std::chrono::milliseconds;
 constexpr long long kMaxMs = 24LL * 3600 * 1000;
 constexpr long long kMaxBytes = 1LL << 30;
@@ -134,6 +160,62 @@ const std::map<std::string, Setter>& setters() {
       {"hardware.sim.seed",
        integer_at([](Config& c, long long v) { c.sim_seed = static_cast<std::uint64_t>(v); }, 0,
                   (1LL << 62))},
+      {"hardware.acquisition.sweep_pans_deg",
+       number_list_at([](Config& c, std::vector<double> v) { c.acquisition.sweep_pans_deg = v; },
+                      -180, 180, false)},
+      {"hardware.acquisition.tilt_from_deg",
+       number_at([](Config& c, double v) { c.acquisition.tilt_from_deg = v; }, -90, 90)},
+      {"hardware.acquisition.tilt_to_deg",
+       number_at([](Config& c, double v) { c.acquisition.tilt_to_deg = v; }, -90, 90)},
+      {"hardware.acquisition.sweep_tilt_speed_deg_s",
+       number_at([](Config& c, double v) { c.acquisition.sweep_tilt_speed_deg_s = v; }, 0.1,
+                 200)},
+      {"hardware.acquisition.image_pans_deg",
+       number_list_at([](Config& c, std::vector<double> v) { c.acquisition.image_pans_deg = v; },
+                      -180, 180, true)},
+      {"hardware.acquisition.image_tilt_deg",
+       number_at([](Config& c, double v) { c.acquisition.image_tilt_deg = v; }, -90, 90)},
+      {"hardware.laser.device", text(&Config::laser_device, "a device path", false)},
+      {"hardware.laser.baud",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         const auto v = scalar<unsigned>(n, where, "9600, 19200, 38400 or 500000");
+         if (v != 9600 && v != 19200 && v != 38400 && v != 500000) {
+           throw ConfigError(where + ": " + std::to_string(v) +
+                             " is not an LMS 200 rate (9600, 19200, 38400, 500000)");
+         }
+         c.laser_baud = v;
+       }},
+      {"hardware.laser.fov_deg",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         const auto v = scalar<int>(n, where, "100 or 180");
+         if (v != 100 && v != 180) throw ConfigError(where + ": must be 100 or 180");
+         c.laser_fov_deg = v;
+       }},
+      {"hardware.laser.resolution_deg",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         const auto v = scalar<double>(n, where, "0.25, 0.5 or 1");
+         if (v != 0.25 && v != 0.5 && v != 1.0) {
+           throw ConfigError(where + ": must be 0.25, 0.5 or 1");
+         }
+         c.laser_resolution_deg = v;
+       }},
+      {"hardware.pantilt.driver",
+       [](const YAML::Node& n, Config& c, const std::string& where) {
+         const auto v = scalar<std::string>(n, where, "ptu or powercube");
+         if (v != "ptu" && v != "powercube") {
+           throw ConfigError(where + ": '" + v + "' is not ptu or powercube");
+         }
+         c.pantilt_driver = v;
+       }},
+      {"hardware.pantilt.device", text(&Config::pantilt_device, "a device path", false)},
+      {"hardware.pantilt.baud",
+       integer_at([](Config& c, long long v) { c.pantilt_baud = static_cast<unsigned>(v); }, 300,
+                  115200)},
+      {"hardware.camera.source", text(&Config::camera_source, "a camera source", true)},
+      {"hardware.camera.settle_frames", integer(&Config::camera_settle_frames, 0, 100)},
+      {"hardware.calibration", optional_path(&Config::calibration_file)},
+      {"hardware.poll_ms",
+       integer_at([](Config& c, long long v) { c.hardware_poll = ms(v); }, 10, 600'000)},
       {"api.io_threads", integer(&Config::io_threads, 1, 64)},
       {"api.allow_anonymous_loopback", boolean(&Config::allow_anonymous_loopback)},
       {"api.web_root", optional_path(&Config::web_root)},
@@ -306,6 +388,11 @@ Config parse_config(const std::string& yaml, const std::string& origin) {
   apply(root, "", config, origin);
   if (config.tls_certificate.has_value() != config.tls_key.has_value()) {
     throw ConfigError(origin + ": api.tls.certificate and api.tls.key go together");
+  }
+  if (config.laser_fov_deg == 180 && config.laser_resolution_deg == 0.25) {
+    throw ConfigError(origin +
+                      ": hardware.laser: the LMS 200 has no 180 deg variant at 0.25 deg "
+                      "(use fov_deg 100, or resolution_deg 0.5 or 1)");
   }
   if (config.limits.default_page_size > config.limits.max_page_size) {
     throw ConfigError(origin + ": api.default_page_size is larger than api.max_page_size");

@@ -10,6 +10,7 @@
 
 #include "api/limits.hpp"
 #include "daemon/webhooks/dispatcher.hpp"
+#include "hardware/acquisition/stop_acquisition.hpp"
 
 namespace patrol::daemon {
 
@@ -47,6 +48,25 @@ struct Config {
   /// PUT /api/v1/sim/world switches it while the daemon runs.
   std::string sim_variant = "reference";
   std::uint64_t sim_seed = 1;  ///< seed of the simulated sensor noise and odometry drift
+  /// How a stop is recorded, in both modes (hardware.acquisition.*; the paper's Sec. VI-B).
+  AcquisitionParams acquisition;
+
+  // --- hardware.mode: devices (docs/configuration.md, "Real devices")
+  std::string laser_device = "/dev/ttyUSB0";  ///< the SICK LMS 200's serial port
+  unsigned laser_baud = 500000;               ///< session rate: 9600, 19200, 38400 or 500000
+  int laser_fov_deg = 100;                    ///< 100 or 180
+  double laser_resolution_deg = 0.25;         ///< 0.25 (100 deg only), 0.5 or 1
+  std::string pantilt_driver = "ptu";         ///< "ptu" (FLIR / DP) or "powercube" (Amtec)
+  std::string pantilt_device = "/dev/ttyUSB1";
+  unsigned pantilt_baud = 9600;
+  /// OpenCV source ("v4l2:0", "v4l2:/dev/video0", "gstreamer:...", "rtsp://...",
+  /// "ffmpeg:...", "images:/dir/img_%04d.png"); "" = no camera (spatial only).
+  std::string camera_source = "v4l2:0";
+  int camera_settle_frames = 2;
+  /// The rig's calibration (a calibration JSON or a dataset.json); none: the built-in
+  /// default (core/scan/calibration.hpp, the simulated rig's mounting).
+  std::optional<std::filesystem::path> calibration_file;
+  std::chrono::milliseconds hardware_poll{1000};  ///< idle probe / reconnection period
 
   // --- api
   int io_threads = 2;

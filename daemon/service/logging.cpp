@@ -70,7 +70,7 @@ void setup_logging(const std::string& level) {
     console->set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%-5l%$ [%n] %v");
     sink = console;
   }
-  for (const char* name : {"daemon", "api", "jobs", "webhooks"}) {
+  for (const char* name : {"daemon", "api", "jobs", "webhooks", "pipeline", "hardware"}) {
     if (spdlog::get(name)) spdlog::drop(name);
     auto logger = std::make_shared<spdlog::logger>(name, sink);
     spdlog::register_logger(logger);

@@ -47,7 +47,7 @@ nlohmann::json Operations::status() {
       {"mode", config_.hardware_mode},
       {"scene", config_.hardware_mode == "sim" ? nlohmann::json(config_.sim_scene.string())
                                                : nlohmann::json(nullptr)},
-      {"acquisition", "not integrated"},
+      {"acquisition", "none"},
       {"devices", nlohmann::json::array()}};
   if (pipeline.contains("hardware")) hardware.update(pipeline["hardware"]);
   return {

@@ -19,6 +19,7 @@
 #include "storage/audit_log.hpp"
 #include "storage/detection_repository.hpp"
 #include "storage/event_log.hpp"
+#include "storage/evidence_json.hpp"
 #include "storage/model_repository.hpp"
 #include "storage/scan_repository.hpp"
 #include "storage/storage_error.hpp"
@@ -28,23 +29,13 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using storage::ModelStatus;
+using storage::pose_json;
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
 std::shared_ptr<spdlog::logger> log() { return api::component_logger("pipeline"); }
-
-nlohmann::json pose_json(const Transform& T) {
-  const Eigen::Quaterniond q(T.linear());
-  nlohmann::json m = nlohmann::json::array();
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) m.push_back(T.matrix()(r, c));
-  }
-  return {{"translation_m", {T.translation().x(), T.translation().y(), T.translation().z()}},
-          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
-          {"matrix_row_major", m}};
-}
 
 std::optional<Transform> pose_from_json(const nlohmann::json& j) {
   if (!j.is_object() || !j.contains("matrix_row_major")) return std::nullopt;
@@ -81,22 +72,9 @@ void strip_for_fusion(ScanDetection& d) {
 }
 
 nlohmann::json registration_json(const ModelRegistration& r) {
-  const RegistrationResult& g = r.registration;
-  const RegistrationEvidence& e = g.evidence;
-  return {
-      {"reference_scan", g.reference ? nlohmann::json(g.reference_id) : nlohmann::json(nullptr)},
-      {"trusted", g.trusted},
-      {"reason", to_string(g.reason)},
-      {"explanation", g.explanation},
-      {"similarity", e.similarity},
-      {"matches", e.matches},
-      {"correspondences", e.correspondences},
-      {"inliers", e.inliers},
-      {"rmse_m", e.inlier_rmse_m},
-      {"overlap", e.overlap},
-      {"translation_std_m", e.translation_std_m},
-      {"rotation_std_deg", e.rotation_std_deg},
-      {"T_model_robot", pose_json(r.T_model_robot)}};
+  nlohmann::json j = storage::to_json(r.registration);
+  j["T_model_robot"] = storage::pose_json(r.T_model_robot);
+  return j;
 }
 
 std::string scan_label(std::int64_t scan_id) { return "scan-" + std::to_string(scan_id); }
@@ -128,9 +106,9 @@ api::ApiError patrol_not_found(std::int64_t id) {
 
 }  // namespace
 
-Pipeline::Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware,
-                   PipelineParams params, std::function<double()> now,
-                   std::function<void()> events_committed, api::Metrics& metrics)
+Pipeline::Pipeline(storage::Database& db, JobPool& jobs, Hardware* hardware, PipelineParams params,
+                   std::function<double()> now, std::function<void()> events_committed,
+                   api::Metrics& metrics)
     : db_(db),
       jobs_(jobs),
       hardware_(hardware),
@@ -147,7 +125,16 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware,
   metrics_.describe("patrol_localisation_failed_total", T::kCounter,
                     "Patrol scans whose registration was not trusted (no change alarms)");
   metrics_.describe("patrol_hardware_faults_total", T::kCounter,
-                    "Acquisitions that failed because a device failed, by device");
+                    "Device faults (hardware.fault events), by device");
+  metrics_.describe("patrol_hardware_device_up", T::kGauge,
+                    "1 while a device works, 0 while it is unavailable, by device");
+  if (hardware_ != nullptr && hardware_->tracks_health()) {
+    for (const auto& d : hardware_->devices()) {
+      metrics_.set("patrol_hardware_device_up", {{"device", d["name"].get<std::string>()}},
+                   d["available"].get<bool>() ? 1 : 0);
+    }
+    hardware_->set_health_listener([this](const HardwareHealthEvent& e) { on_health(e); });
+  }
   // A build the previous process did not finish will never finish: say so.
   storage::ModelRepository models(db_);
   std::optional<std::int64_t> cursor;
@@ -164,16 +151,77 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware,
   } while (cursor);
 }
 
-Pipeline::~Pipeline() = default;
+Pipeline::~Pipeline() {
+  // The hardware thread outlives the pipeline: it must not call back into it.
+  if (hardware_ != nullptr) hardware_->set_health_listener({});
+}
 
-SimHardware& Pipeline::hardware() {
+Hardware& Pipeline::hardware() {
   if (hardware_ == nullptr) {
-    throw api::service_unavailable(
-        "no acquisition hardware: hardware.mode 'devices' is not integrated with the "
-        "pipeline yet; run with hardware.mode: sim",
-        60);
+    throw api::service_unavailable("no acquisition hardware is configured", 60);
   }
   return *hardware_;
+}
+
+SimHardware& Pipeline::sim() {
+  SimHardware* s = hardware().sim();
+  if (s == nullptr) {
+    throw api::service_unavailable(
+        "this daemon runs on real devices (hardware.mode: devices): the simulated world, "
+        "its routes and faults exist only with hardware.mode: sim",
+        3600);
+  }
+  return *s;
+}
+
+Hardware& Pipeline::hardware_for_acquisition() {
+  Hardware& hw = hardware();
+  if (!hw.tracks_health()) return hw;
+  const auto down = hw.unavailable();
+  std::string detail;
+  for (const char* essential : {"laser", "pan-tilt"}) {
+    const auto it = down.find(essential);
+    if (it == down.end()) continue;
+    std::string port;
+    for (const auto& d : hw.devices()) {
+      if (d["name"] == essential) {
+        port = d["model"].get<std::string>() + " on " + d["port"].get<std::string>();
+      }
+    }
+    detail += (detail.empty() ? "" : "; ") + std::string("the ") + essential + " (" + port +
+              ") is unavailable: " + it->second;
+  }
+  if (!detail.empty()) {
+    throw api::service_unavailable(
+        detail + ". Acquisitions resume when it is back (event hardware.recovered).", 5);
+  }
+  return hw;
+}
+
+void Pipeline::on_health(const HardwareHealthEvent& e) {
+  nlohmann::json payload = {{"device", e.device}, {"model", e.model}, {"port", e.port}};
+  if (e.fault) {
+    metrics_.increment("patrol_hardware_faults_total", {{"device", e.device}});
+    metrics_.set("patrol_hardware_device_up", {{"device", e.device}}, 0);
+    payload["kind"] = e.kind;
+    payload["error"] = e.message;
+    payload["message"] = e.message;
+    payload["detected_after_s"] = e.detected_after_s;
+    std::lock_guard lock(mutex_);
+    unavailable_[e.device] = e.message;
+  } else {
+    metrics_.set("patrol_hardware_device_up", {{"device", e.device}}, 1);
+    payload["down_for_s"] = e.down_for_s;
+    payload["message"] = e.message;
+    std::lock_guard lock(mutex_);
+    unavailable_.erase(e.device);
+  }
+  try {
+    announce(e.fault ? "hardware.fault" : "hardware.recovered", payload);
+  } catch (const std::exception& ex) {
+    log()->error("cannot record {} of the {}: {}", e.fault ? "a fault" : "the recovery", e.device,
+                 ex.what());
+  }
 }
 
 void Pipeline::announce(const std::string& type, const nlohmann::json& payload) {
@@ -258,17 +306,44 @@ std::vector<std::optional<std::int64_t>> Pipeline::recorded_scans(std::int64_t m
 
 Acquired Pipeline::acquire(const std::optional<RobotPose>& pose, JobContext& ctx, double from,
                            double to, nlohmann::json context) {
-  SimHardware& hw = hardware();
+  Hardware& hw = hardware();
+  context["job_id"] = ctx.id();
+  // Hardware that watches its devices announces their faults and recoveries itself
+  // (on_health); for the simulation the pipeline infers them from the acquisitions.
+  const bool infer = !hw.tracks_health();
+  const auto fault = [&](const DeviceError& e) {
+    metrics_.increment("patrol_hardware_faults_total", {{"device", e.device()}});
+    bool first = false;
+    {
+      std::lock_guard lock(mutex_);
+      first = unavailable_.emplace(e.device(), e.what()).second;
+    }
+    nlohmann::json c = context;
+    c["device"] = e.device();
+    c["kind"] = std::string(to_string(e.kind()));
+    c["message"] = e.what();
+    c["error"] = e.what();
+    c["first"] = first;
+    announce("hardware.fault", c);
+  };
   try {
     Acquired a = hw.acquire(pose, [&](std::string_view what, int done, int total) {
       ctx.checkpoint();  // a cancelled or shut-down job stops between sweeps and images
       ctx.progress(from + (to - from) * done / std::max(1, total),
                    "acquiring: " + std::string(what));
     });
+    if (a.camera_failure) {
+      log()->warn("stop without images (spatial only): {}", a.camera_failure->what());
+    }
+    if (!infer) return a;
     std::vector<std::string> recovered;
     {
       std::lock_guard lock(mutex_);
       for (auto it = unavailable_.begin(); it != unavailable_.end();) {
+        if (a.camera_failure && it->first == a.camera_failure->device()) {
+          ++it;
+          continue;
+        }
         recovered.push_back(it->first);
         it = unavailable_.erase(it);
       }
@@ -277,22 +352,12 @@ Acquired Pipeline::acquire(const std::optional<RobotPose>& pose, JobContext& ctx
       log()->info("{} works again", device);
       announce("hardware.recovered", {{"device", device}, {"job_id", ctx.id()}});
     }
+    if (a.camera_failure) fault(*a.camera_failure);
     return a;
   } catch (const DeviceError& e) {
-    // The device is unavailable until an acquisition succeeds again.
-    metrics_.increment("patrol_hardware_faults_total", {{"device", e.device()}});
-    bool first = false;
-    {
-      std::lock_guard lock(mutex_);
-      first = unavailable_.emplace(e.device(), e.what()).second;
-    }
     log()->error("acquisition failed: {}", e.what());
-    context["device"] = e.device();
-    context["kind"] = std::string(to_string(e.kind()));
-    context["message"] = e.what();
-    context["job_id"] = ctx.id();
-    context["first"] = first;
-    announce("hardware.fault", context);
+    // The device is unavailable until an acquisition succeeds again.
+    if (infer) fault(e);
     throw;
   }
 }
@@ -302,6 +367,12 @@ std::int64_t Pipeline::record_reference(std::int64_t model_id, const std::option
   ctx.checkpoint();
   const double span = to - from;
   const Acquired a = acquire(pose, ctx, from, from + 0.8 * span, {{"model_id", model_id}});
+  if (a.camera_failure) {
+    // The model's colour NDT and the SIFT features of the registration come from the
+    // images: a reference scan without them would weaken every later patrol.
+    throw std::runtime_error(std::string("a reference scan needs the camera's images: ") +
+                             a.camera_failure->what());
+  }
   ctx.progress(from + 0.85 * span, "colourising");
   Scan scan = colourise(a.raw, hardware().calibration());
   storage::ScanRecord rec;
@@ -325,7 +396,7 @@ std::int64_t Pipeline::acquire_reference_scan(std::int64_t model_id,
     throw api::conflict("model " + std::to_string(model_id) + " is " + to_string(m->status) +
                         ": reference scans are recorded only before the build");
   }
-  hardware();  // 503 now rather than a failed job
+  hardware_for_acquisition();  // 503 now rather than a failed job
   std::optional<RobotPose> pose;
   if (odometry) pose = RobotPose{odometry->x_m, odometry->y_m, odometry->yaw_rad};
   nlohmann::json params = {{"model_id", model_id}, {"requested_by", by.name}};
@@ -438,7 +509,7 @@ std::int64_t Pipeline::build_model(std::int64_t model_id, const api::Principal& 
 }
 
 std::vector<RobotPose> Pipeline::resolve_route(const api::RouteInput& route) {
-  SimHardware& hw = hardware();
+  SimHardware& hw = sim();
   std::vector<RobotPose> poses;
   if (route.name) {
     try {
@@ -586,6 +657,29 @@ std::optional<nlohmann::json> Pipeline::find_patrol(std::int64_t id) {
       {"detections", detections}};
 }
 
+storage::Page<nlohmann::json> Pipeline::list_patrols(int limit, std::optional<std::int64_t> cursor,
+                                                     const std::optional<std::string>& state) {
+  std::optional<storage::PatrolState> filter;
+  for (const auto s : {storage::PatrolState::kRunning, storage::PatrolState::kFinished,
+                       storage::PatrolState::kFailed}) {
+    if (state && *state == to_string(s)) filter = s;
+  }
+  if (state && !filter) throw api::invalid_field("state", "no patrol state '" + *state + "'");
+  const auto page = storage::DetectionRepository(db_).list_patrols(limit, cursor, filter);
+  storage::Page<nlohmann::json> out;
+  out.next_cursor = page.next_cursor;
+  for (const auto& p : page.items) {
+    out.items.push_back(
+        {{"id", p.id},
+         {"model_id", p.model_id},
+         {"state", to_string(p.state)},
+         {"created_at", p.created_at},
+         {"finished_at", p.finished_at ? nlohmann::json(*p.finished_at) : nlohmann::json(nullptr)},
+         {"href", "/api/v1/patrols/" + std::to_string(p.id)}});
+  }
+  return out;
+}
+
 nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_id,
                                      const std::optional<RobotPose>& pose, JobContext& ctx,
                                      double from, double to) {
@@ -615,23 +709,41 @@ nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_
   scan.id = scan_label(scan_id);
   double store_s = seconds_since(t0);
 
-  ctx.checkpoint();
-  ctx.progress(from + 0.7 * span, "registering without a pose estimate");
-  t0 = Clock::now();
-  const ScanFeatures features = extract_features(scan, rt->model->settings().features);
-  timings["features_s"] = seconds_since(t0);
-  t0 = Clock::now();
-  const ModelRegistration reg =
-      register_to_model(features, scan.points, *rt->model, params_.registration);
-  timings["register_s"] = seconds_since(t0);
-
   storage::DetectionRecord det;
   det.scan_id = scan_id;
   det.model_id = model_id;
   det.patrol_id = patrol_id;
   det.created_at = now_();
-  nlohmann::json reg_json = registration_json(reg);
-  if (scan.T_world_robot_true) {
+  ModelRegistration reg;
+  nlohmann::json reg_json;
+  std::string colour = "available";
+  if (!a.camera_failure) {
+    ctx.checkpoint();
+    ctx.progress(from + 0.7 * span, "registering without a pose estimate");
+    t0 = Clock::now();
+    const ScanFeatures features = extract_features(scan, rt->model->settings().features);
+    timings["features_s"] = seconds_since(t0);
+    t0 = Clock::now();
+    reg = register_to_model(features, scan.points, *rt->model, params_.registration);
+    timings["register_s"] = seconds_since(t0);
+    reg_json = registration_json(reg);
+    reg_json["pose_source"] = "registration";
+  } else {
+    // Without the camera there are no visual features to register with (Sec. III works
+    // on SIFT keypoints), and no colours to test (Sec. V-B): the stop is placed at its
+    // odometry, which is the model frame's (the first reference scan's odometry frame),
+    // and detection runs on the spatial test alone; the result says so.
+    colour = std::string("unavailable: ") + a.camera_failure->what();
+    reg.T_model_robot = scan.T_odom_robot;
+    reg.registration.trusted = true;
+    reg.registration.explanation =
+        "no camera images, hence no visual features: the stop is placed at its odometry pose";
+    reg_json = registration_json(reg);
+    reg_json["pose_source"] = "odometry";
+    reg_json["reason"] = "no_camera";
+  }
+  reg_json["colour"] = colour;
+  if (scan.T_world_robot_true && reg_json["pose_source"] == "registration") {
     // Simulation: how far the registration is from the truth, with the model frame tied
     // to the world by the first reference scan.
     if (const auto e = registration_errors(*rt->model, reg, scan.T_world_robot_true)) {
@@ -665,7 +777,13 @@ nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_
     store_s += seconds_since(t0);
   }
   t0 = Clock::now();
-  const nlohmann::json stats = detection ? to_json(*detection)["stats"] : nlohmann::json(nullptr);
+  nlohmann::json stats = nullptr;
+  nlohmann::json labels = nullptr;
+  if (detection) {
+    const nlohmann::json report = to_json(*detection);
+    stats = report["stats"];
+    labels = report["labels"];  // points per label: "colour" stays 0 without the camera
+  }
   timings["store_s"] = store_s + seconds_since(t0);
   det.timings_json = timings.dump();
   det = storage::DetectionRepository(db_).insert(det, regions);
@@ -692,7 +810,7 @@ nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_
   return {
       {"detection_id", det.id},    {"scan_id", scan_id},       {"outcome", to_string(det.outcome)},
       {"regions", regions.size()}, {"registration", reg_json}, {"stats", stats},
-      {"timings", timings}};
+      {"labels", labels},          {"colour", colour},         {"timings", timings}};
 }
 
 std::int64_t Pipeline::patrol_scan(std::int64_t patrol_id, std::optional<api::PoseInput> odometry,
@@ -702,7 +820,7 @@ std::int64_t Pipeline::patrol_scan(std::int64_t patrol_id, std::optional<api::Po
   if (p->state != storage::PatrolState::kRunning) {
     throw api::conflict("patrol " + std::to_string(patrol_id) + " is " + to_string(p->state));
   }
-  hardware();
+  hardware_for_acquisition();
   std::optional<RobotPose> pose;
   if (odometry) pose = RobotPose{odometry->x_m, odometry->y_m, odometry->yaw_rad};
   const std::int64_t model_id = p->model_id;
@@ -858,6 +976,7 @@ std::int64_t Pipeline::run_patrol(std::int64_t patrol_id, const api::RouteInput&
                                    {"outcome", s["outcome"]},
                                    {"regions", s["regions"]}});
           s.erase("stats");
+          s.erase("labels");
           s.erase("registration");
           stops.push_back(std::move(s));
         }
@@ -874,6 +993,10 @@ std::optional<nlohmann::json> Pipeline::find_detection(std::int64_t id) {
   const auto d = repo.find(id);
   if (!d) return std::nullopt;
   nlohmann::json j = storage::to_json(*d);
+  // Whether the colour test ran (the camera delivered the stop's images): "available",
+  // or "unavailable: <the camera's error>" for a spatial-only detection.
+  const nlohmann::json& reg = j["registration"];
+  j["colour"] = reg.is_object() && reg.contains("colour") ? reg["colour"] : nlohmann::json(nullptr);
   j["regions"] = repo.regions(id).size();
   j["cloud"] = "/api/v1/detections/" + std::to_string(id) + "/cloud";
   return j;
@@ -912,12 +1035,12 @@ std::optional<std::string> Pipeline::alarm_evidence_png(std::int64_t alarm_id, b
 // ---------------------------------------------------------------- simulation, status
 
 std::optional<nlohmann::json> Pipeline::sim_world() {
-  if (hardware_ == nullptr) return std::nullopt;
-  return hardware_->describe();
+  if (hardware_ == nullptr || hardware_->sim() == nullptr) return std::nullopt;
+  return hardware_->sim()->describe();
 }
 
 nlohmann::json Pipeline::set_sim_variant(const std::string& variant, const api::Principal& by) {
-  SimHardware& hw = hardware();
+  SimHardware& hw = sim();
   const std::string before = hw.variant();
   try {
     hw.set_variant(variant);
@@ -934,7 +1057,7 @@ nlohmann::json Pipeline::set_sim_variant(const std::string& variant, const api::
 nlohmann::json Pipeline::set_sim_fault(const std::string& device,
                                        const std::optional<std::string>& kind,
                                        const api::Principal& by) {
-  SimHardware& hw = hardware();
+  SimHardware& hw = sim();
   std::optional<DeviceErrorKind> k;
   if (kind) {
     for (const auto candidate : {DeviceErrorKind::kTimeout, DeviceErrorKind::kDisconnected,
@@ -971,8 +1094,8 @@ nlohmann::json Pipeline::status() {
   }
   j["patrol"] =
       current ? find_patrol(*current).value_or(nlohmann::json(nullptr)) : nlohmann::json(nullptr);
-  if (hardware_ != nullptr) {
-    const nlohmann::json w = hardware_->describe();
+  if (hardware_ != nullptr && hardware_->sim() != nullptr) {
+    const nlohmann::json w = hardware_->sim()->describe();
     std::map<std::string, std::string> down;
     {
       std::lock_guard lock(mutex_);
@@ -987,8 +1110,10 @@ nlohmann::json Pipeline::status() {
            {"error", it == down.end() ? nlohmann::json(nullptr) : nlohmann::json(it->second)}});
     }
     j["hardware"] = {{"acquisition", "simulated"}, {"devices", devices}, {"world", w}};
+  } else if (hardware_ != nullptr) {
+    j["hardware"] = {{"acquisition", hardware_->kind()}, {"devices", hardware_->devices()}};
   } else {
-    j["hardware"] = {{"acquisition", "not integrated"}, {"devices", nlohmann::json::array()}};
+    j["hardware"] = {{"acquisition", "none"}, {"devices", nlohmann::json::array()}};
   }
   return j;
 }

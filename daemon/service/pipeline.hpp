@@ -19,6 +19,7 @@
 #include "core/model/reference_model.hpp"
 #include "core/visibility/visibility_map.hpp"
 #include "daemon/service/config.hpp"
+#include "daemon/service/hardware.hpp"
 #include "daemon/service/job_pool.hpp"
 #include "daemon/service/sim_hardware.hpp"
 #include "storage/database.hpp"
@@ -38,9 +39,11 @@ struct PipelineParams {
 
 class Pipeline : public api::PipelineService {
  public:
-  /// `hardware` null: no simulated robot (acquisition answers 503 until real devices
-  /// are integrated).
-  Pipeline(storage::Database& db, JobPool& jobs, SimHardware* hardware, PipelineParams params,
+  /// `hardware` null: no acquisition hardware (acquisitions answer 503). Hardware that
+  /// tracks its devices' health reports to the pipeline from its own thread, which
+  /// announces hardware.fault / hardware.recovered and refuses acquisitions (503) while
+  /// the laser or the pan-tilt is unavailable.
+  Pipeline(storage::Database& db, JobPool& jobs, Hardware* hardware, PipelineParams params,
            std::function<double()> now, std::function<void()> events_committed,
            api::Metrics& metrics);
   ~Pipeline() override;
@@ -60,6 +63,8 @@ class Pipeline : public api::PipelineService {
 
   nlohmann::json start_patrol(std::int64_t model_id, const api::Principal& by) override;
   std::optional<nlohmann::json> find_patrol(std::int64_t id) override;
+  storage::Page<nlohmann::json> list_patrols(int limit, std::optional<std::int64_t> cursor,
+                                             const std::optional<std::string>& state) override;
   std::int64_t patrol_scan(std::int64_t patrol_id, std::optional<api::PoseInput> odometry,
                            const api::Principal& by) override;
   std::int64_t finish_patrol(std::int64_t patrol_id, const api::Principal& by) override;
@@ -90,7 +95,13 @@ class Pipeline : public api::PipelineService {
     std::map<std::int64_t, ScanDetection> kept;
   };
 
-  SimHardware& hardware();
+  Hardware& hardware();
+  /// The simulated robot; 503 on real hardware.
+  SimHardware& sim();
+  /// hardware(), and a 503 naming the device when the laser or the pan-tilt is known to
+  /// be unavailable (a job would only fail).
+  Hardware& hardware_for_acquisition();
+  void on_health(const HardwareHealthEvent& e);
   std::shared_ptr<Runtime> runtime(std::int64_t model_id);
   std::vector<std::optional<std::int64_t>> recorded_scans(std::int64_t model_id);
 
@@ -112,7 +123,7 @@ class Pipeline : public api::PipelineService {
 
   storage::Database& db_;
   JobPool& jobs_;
-  SimHardware* hardware_;
+  Hardware* hardware_;
   PipelineParams params_;
   std::function<double()> now_;
   std::function<void()> events_committed_;

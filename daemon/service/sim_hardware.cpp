@@ -84,7 +84,9 @@ Acquired SimHardware::acquire(const std::optional<RobotPose>& pose,
       pose_ = RobotPose{};
     }
     const double sim_t0 = rig_->clock().now_s();
-    out.raw = acquire_stop(rig_->devices(), config_.acquisition, progress);
+    AcquisitionReport report;
+    out.raw = acquire_stop(rig_->devices(), config_.acquisition, progress, &report);
+    out.camera_failure = report.camera_failure;
     out.raw.T_world_robot_true = rig_->true_pose();
     out.simulated_s = rig_->clock().now_s() - sim_t0;
     out.ended = Clock::now();

@@ -21,6 +21,7 @@
 
 #include "core/scan/calibration.hpp"
 #include "core/scan/raw_scan.hpp"
+#include "daemon/service/hardware.hpp"
 #include "hardware/acquisition/stop_acquisition.hpp"
 #include "hardware/devices/device_error.hpp"
 #include "hardware/sim/devices/sim_rig.hpp"
@@ -28,13 +29,6 @@
 #include "hardware/sim/world.hpp"
 
 namespace patrol::daemon {
-
-/// A robot pose in the world (the simulation moves the robot there), metres and radians.
-struct RobotPose {
-  double x_m = 0.0;
-  double y_m = 0.0;
-  double yaw_rad = 0.0;
-};
 
 /// A request the simulation cannot serve (unknown variant, route or device); the message
 /// names it and lists what exists.
@@ -50,30 +44,24 @@ struct SimHardwareParams {
   AcquisitionParams acquisition;      ///< how a stop is recorded (the paper's by default)
 };
 
-/// What one acquisition returns: the raw scan and what it cost.
-struct Acquired {
-  RawScan raw;
-  std::string variant;       ///< the world it was taken in
-  double wall_s = 0.0;       ///< wall time of the acquisition itself
-  double queued_s = 0.0;     ///< wall time spent waiting for the hardware thread
-  double simulated_s = 0.0;  ///< the stop's duration on the simulated clock
-  /// When the hardware thread started and ended it (two acquisitions never overlap).
-  std::chrono::steady_clock::time_point started, ended;
-};
-
-class SimHardware {
+class SimHardware final : public Hardware {
  public:
   /// Loads the scene and builds the world of `params.variant` (SceneError, or
   /// SimRequestError for an unknown variant). Starts the hardware thread.
   explicit SimHardware(SimHardwareParams params);
-  ~SimHardware();
+  ~SimHardware() override;
   SimHardware(const SimHardware&) = delete;
   SimHardware& operator=(const SimHardware&) = delete;
 
   /// Drives to `pose` when given (else stays where the robot is) and records one stop
   /// on the hardware thread. `progress(what, done, total)` is called from that thread.
-  /// Throws DeviceError when a device fails (fault injection).
-  Acquired acquire(const std::optional<RobotPose>& pose, const AcquisitionProgress& progress = {});
+  /// Throws DeviceError when the laser or pan-tilt fails (fault injection); a failing
+  /// camera ends the images (Acquired::camera_failure).
+  Acquired acquire(const std::optional<RobotPose>& pose,
+                   const AcquisitionProgress& progress = {}) override;
+  const Calibration& calibration() const override { return params_.mounting; }
+  std::string kind() const override { return "simulated"; }
+  SimHardware* sim() override { return this; }
 
   /// Switches the world to `variant` (built on first use, then kept). SimRequestError
   /// for an unknown name. Waits for a running acquisition to end first.
@@ -88,7 +76,6 @@ class SimHardware {
   std::vector<RobotPose> route(const std::string& name) const;
 
   const sim::Scene& scene() const { return scene_; }
-  const Calibration& calibration() const { return params_.mounting; }
   /// Scene, variants, routes, current variant and pose, faults: for /status and /sim/world.
   nlohmann::json describe() const;
 

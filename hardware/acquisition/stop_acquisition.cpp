@@ -71,7 +71,7 @@ RawSweep sweep(const AcquisitionDevices& dev, double pan_deg, const AcquisitionP
 }  // namespace
 
 RawScan acquire_stop(const AcquisitionDevices& dev, const AcquisitionParams& params,
-                     const AcquisitionProgress& progress) {
+                     const AcquisitionProgress& progress, AcquisitionReport* report) {
   RawScan raw;
   raw.stamp_s = dev.clock.now_s();
   raw.T_odom_robot = dev.odometry.read().T_odom_robot;
@@ -84,7 +84,17 @@ RawScan acquire_stop(const AcquisitionDevices& dev, const AcquisitionParams& par
   for (double pan : params.image_pans_deg) {
     position(dev.pantilt, pan, params.image_tilt_deg, params);
     dev.clock.sleep_for(params.settle_s);
-    CameraFrame frame = dev.camera.grab(params.camera_timeout_s);
+    CameraFrame frame;
+    try {
+      frame = dev.camera.grab(params.camera_timeout_s);
+    } catch (const DeviceError& e) {
+      if (!params.images_optional) throw;
+      // Without the camera the stop is spatial only; the remaining images would each
+      // wait out their timeout for nothing.
+      if (report != nullptr) report->camera_failure = e;
+      if (progress) progress("images skipped (camera failed)", total, total);
+      break;
+    }
     RawImage image;
     image.bgr = frame.bgr;
     image.stamp_s = frame.stamp_s;

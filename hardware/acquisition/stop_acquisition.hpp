@@ -1,12 +1,14 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string_view>
 #include <vector>
 
 #include "core/scan/raw_scan.hpp"
 #include "hardware/devices/camera.hpp"
 #include "hardware/devices/clock.hpp"
+#include "hardware/devices/device_error.hpp"
 #include "hardware/devices/laser_scanner.hpp"
 #include "hardware/devices/odometry.hpp"
 #include "hardware/devices/pan_tilt.hpp"
@@ -40,6 +42,17 @@ struct AcquisitionParams {
   /// A move may take this much longer than its distance at the unit's speed, s
   /// (acceleration, query overhead).
   double move_timeout_margin_s = 5.0;
+  /// A camera failure ends the stop's images instead of failing the stop: the scan is
+  /// kept, spatial only, and the failure is reported (AcquisitionReport). The daemon sets
+  /// it: detection without the camera falls back to the spatial test.
+  bool images_optional = false;
+};
+
+/// What acquire_stop reports besides the scan.
+struct AcquisitionReport {
+  /// With images_optional: the camera's failure at the first image it did not deliver;
+  /// that image and the later ones were skipped.
+  std::optional<DeviceError> camera_failure;
 };
 
 /// The devices of one rig, all stamping on `clock`.
@@ -60,6 +73,6 @@ using AcquisitionProgress = std::function<void(std::string_view, int, int)>;
 /// image pan. Throws DeviceError when a device fails and leaves the laser stopped.
 /// The result has no id and no ground truth: the caller adds them.
 RawScan acquire_stop(const AcquisitionDevices& devices, const AcquisitionParams& params = {},
-                     const AcquisitionProgress& progress = {});
+                     const AcquisitionProgress& progress = {}, AcquisitionReport* report = nullptr);
 
 }  // namespace patrol

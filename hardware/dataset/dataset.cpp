@@ -490,4 +490,11 @@ std::size_t import_rgbd_folder(const fs::path& in, const fs::path& out,
   return n;
 }
 
+Calibration read_calibration_file(const fs::path& file) {
+  const json root = parse_json_file(file);
+  if (!root.is_object()) throw DatasetError(file, "(file)", "must be a JSON object");
+  if (root.contains("calibration")) return calibration_from(Field(root, file, "")["calibration"]);
+  return calibration_from(Field(root, file, ""));
+}
+
 }  // namespace patrol

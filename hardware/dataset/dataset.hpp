@@ -36,6 +36,12 @@ struct DatasetInfo {
 
 inline constexpr int kDatasetVersion = 1;
 
+/// A rig's calibration from a JSON file: either the `calibration` object of
+/// docs/dataset-format.md on its own, or a whole dataset.json (its `calibration` field is
+/// taken), so a recording's calibration can configure the rig that made it. Throws
+/// DatasetError naming the file and the field.
+Calibration read_calibration_file(const std::filesystem::path& file);
+
 /// Writes a dataset scan by scan, so a long recording is usable up to its last scan.
 /// Throws DatasetError when a file cannot be written.
 class DatasetWriter {

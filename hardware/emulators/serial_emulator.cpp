@@ -76,6 +76,11 @@ void SerialEmulator::open_pty() {
   }
   const int flags = fcntl(master_fd_, F_GETFL);
   fcntl(master_fd_, F_SETFL, flags | O_NONBLOCK);
+  // Not inherited by processes the emulator's owner starts (a test forking patrold): a
+  // child holding a copy of the master would keep the pty alive after disappear(), and
+  // the host would never see the hang-up of an unplugged device.
+  fcntl(master_fd_, F_SETFD, FD_CLOEXEC);
+  fcntl(slave_fd_, F_SETFD, FD_CLOEXEC);
   // Replace the link atomically so a reopening host never sees a dangling one.
   const std::string tmp = link_path_ + ".new";
   ::unlink(tmp.c_str());

@@ -17,3 +17,21 @@ target_compile_definitions(test_pipeline_integration PRIVATE
   PATROLD_BINARY="$<TARGET_FILE:patrold>" PATROLCTL_BINARY="$<TARGET_FILE:patrolctl>")
 add_dependencies(test_pipeline_integration patrold patrolctl)
 target_compile_options(test_pipeline_integration PRIVATE -Wno-mismatched-new-delete)
+
+# patrold on the real drivers over the protocol emulators (hardware.mode: devices): a
+# device unplugged and plugged back in while the daemon runs.
+patrol_unit_test(test_devices_integration devices_test.cpp
+  LIBS patrol_emulators patrol_sim opencv_imgcodecs)
+target_compile_definitions(test_devices_integration PRIVATE
+  PATROLD_BINARY="$<TARGET_FILE:patrold>" PATROLCTL_BINARY="$<TARGET_FILE:patrolctl>")
+add_dependencies(test_devices_integration patrold patrolctl)
+target_compile_options(test_devices_integration PRIVATE -Wno-mismatched-new-delete)
+
+# patrold serving HTTPS with a certificate the test makes (openssl).
+find_package(OpenSSL REQUIRED)
+patrol_unit_test(test_tls_integration tls_test.cpp LIBS OpenSSL::SSL OpenSSL::Crypto
+  nlohmann_json::nlohmann_json)
+target_include_directories(test_tls_integration PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_tls_integration PRIVATE
+  PATROLD_BINARY="$<TARGET_FILE:patrold>" PATROLCTL_BINARY="$<TARGET_FILE:patrolctl>")
+add_dependencies(test_tls_integration patrold patrolctl)

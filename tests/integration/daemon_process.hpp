@@ -14,6 +14,7 @@
 #include <boost/beast/websocket.hpp>
 #include <chrono>
 #include <fstream>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <sstream>
@@ -62,7 +63,7 @@ class DaemonProcess {
     }
   }
 
-  /// Starts and waits for "listening on http://127.0.0.1:PORT" in its log.
+  /// Starts and waits for "listening on http(s)://127.0.0.1:PORT" in its log.
   void start() {
     log_ = state_ / ("patrold-" + std::to_string(starts_++) + ".log");
     pid_ = ::fork();
@@ -75,7 +76,7 @@ class DaemonProcess {
               "--state-dir", dir.c_str(), static_cast<char*>(nullptr));
       ::_exit(127);
     }
-    const std::regex listening("listening on http://127\\.0\\.0\\.1:([0-9]+)");
+    const std::regex listening("listening on https?://127\\.0\\.0\\.1:([0-9]+)");
     for (int i = 0; i < 6000; ++i) {
       std::smatch m;
       const std::string text = log();
@@ -182,5 +183,65 @@ class DaemonProcess {
   pid_t pid_ = 0;
   unsigned short port_ = 0;
 };
+
+/// Reads every event of the websocket on a thread of its own, with the time each arrived.
+class EventReader {
+ public:
+  EventReader(unsigned short port, const std::string& ticket) : ws_(io_) {
+    ws_.next_layer().connect({boost::asio::ip::make_address("127.0.0.1"), port});
+    ws_.handshake("127.0.0.1", "/api/v1/events?since=0&ticket=" + ticket);
+    thread_ = std::thread([this] {
+      try {
+        for (;;) {
+          boost::beast::flat_buffer b;
+          ws_.read(b);
+          std::lock_guard lock(mutex_);
+          events_.push_back(nlohmann::json::parse(boost::beast::buffers_to_string(b.data())));
+          times_.push_back(std::chrono::steady_clock::now());
+        }
+      } catch (const std::exception&) {  // closed
+      }
+    });
+  }
+  ~EventReader() {
+    boost::system::error_code ec;
+    ws_.next_layer().shutdown(boost::asio::ip::tcp::socket::shutdown_both, ec);
+    ws_.next_layer().close(ec);
+    thread_.join();
+  }
+  EventReader(const EventReader&) = delete;
+  EventReader& operator=(const EventReader&) = delete;
+  std::vector<nlohmann::json> events() {
+    std::lock_guard lock(mutex_);
+    return events_;
+  }
+  /// When each of events() arrived.
+  std::vector<std::chrono::steady_clock::time_point> times() {
+    std::lock_guard lock(mutex_);
+    return times_;
+  }
+
+ private:
+  boost::asio::io_context io_;
+  boost::beast::websocket::stream<boost::asio::ip::tcp::socket> ws_;
+  std::mutex mutex_;
+  std::vector<nlohmann::json> events_;
+  std::vector<std::chrono::steady_clock::time_point> times_;
+  std::thread thread_;
+};
+
+/// Polls a job until it ends (or `limit_s` passes); its last state.
+inline nlohmann::json wait_job(const DaemonProcess& d, std::int64_t id, double limit_s,
+                               const std::string& token = {}) {
+  const auto t0 = std::chrono::steady_clock::now();
+  nlohmann::json job;
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < limit_s) {
+    job = d.call(http::verb::get, "/api/v1/jobs/" + std::to_string(id), token).json();
+    const std::string state = job.value("state", "");
+    if (state != "queued" && state != "running") return job;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return job;
+}
 
 }  // namespace patrol::testing

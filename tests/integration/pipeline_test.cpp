@@ -10,8 +10,11 @@
 //   PATROL_FULL_TOUR=1 build/tests/integration/test_pipeline_integration
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <atomic>
 #include <boost/beast/websocket.hpp>
 #include <cstdlib>
+#include <functional>
 #include <mutex>
 #include <numbers>
 #include <set>
@@ -59,56 +62,6 @@ Eigen::Isometry3d pose_of(const nlohmann::json& j) {
     for (int c = 0; c < 4; ++c) T.matrix()(r, c) = m.at(static_cast<std::size_t>(r * 4 + c));
   }
   return T;
-}
-
-/// Reads every event of the websocket on a thread of its own.
-class EventReader {
- public:
-  EventReader(unsigned short port, const std::string& ticket) : ws_(io_) {
-    ws_.next_layer().connect({boost::asio::ip::make_address("127.0.0.1"), port});
-    ws_.handshake("127.0.0.1", "/api/v1/events?since=0&ticket=" + ticket);
-    thread_ = std::thread([this] {
-      try {
-        for (;;) {
-          boost::beast::flat_buffer b;
-          ws_.read(b);
-          std::lock_guard lock(mutex_);
-          events_.push_back(nlohmann::json::parse(boost::beast::buffers_to_string(b.data())));
-        }
-      } catch (const std::exception&) {  // closed
-      }
-    });
-  }
-  ~EventReader() {
-    boost::system::error_code ec;
-    ws_.next_layer().shutdown(boost::asio::ip::tcp::socket::shutdown_both, ec);
-    ws_.next_layer().close(ec);
-    thread_.join();
-  }
-  std::vector<nlohmann::json> events() {
-    std::lock_guard lock(mutex_);
-    return events_;
-  }
-
- private:
-  boost::asio::io_context io_;
-  websocket::stream<boost::asio::ip::tcp::socket> ws_;
-  std::mutex mutex_;
-  std::vector<nlohmann::json> events_;
-  std::thread thread_;
-};
-
-/// Polls a job until it ends (or `limit_s` passes); its last state.
-nlohmann::json wait_job(const DaemonProcess& d, std::int64_t id, double limit_s) {
-  const auto t0 = Clock::now();
-  nlohmann::json job;
-  while (seconds_since(t0) < limit_s) {
-    job = d.call(verb::get, "/api/v1/jobs/" + std::to_string(id)).json();
-    const std::string state = job.value("state", "");
-    if (state != "queued" && state != "running") return job;
-    std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  }
-  return job;
 }
 
 TEST(PipelineIntegration, TeachAndPatrolRaiseAlarmsForTheScenesChanges) {
@@ -336,6 +289,180 @@ TEST(PipelineIntegration, AFailingDeviceRaisesHardwareFaultAndRecovers) {
   }
   EXPECT_EQ(seen,
             (std::vector<std::string>{"hardware.fault:sim laser", "hardware.recovered:sim laser"}));
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+/// A model of one reference scan at `at`, built, and a patrol started against it; the
+/// patrol's stop URL (POST it to detect a stop), or "" with a test failure.
+std::string one_stop_patrol(const DaemonProcess& daemon, const std::string& name,
+                            const std::string& at) {
+  const auto model = daemon.call(verb::post, "/api/v1/models", "", R"({"name": ")" + name + "\"}");
+  EXPECT_EQ(model.status, 201) << model.body;
+  if (model.status != 201) return "";
+  const std::string id = std::to_string(model.json()["id"].get<int>());
+  const std::string m = "/api/v1/models/" + id;
+  const auto scan =
+      wait_job(daemon, daemon.call(verb::post, m + "/scans", "", at).json()["job_id"], 900);
+  EXPECT_EQ(scan["state"], "succeeded") << scan.dump() << daemon.log();
+  const auto built = wait_job(daemon, daemon.call(verb::post, m + "/build").json()["job_id"], 900);
+  EXPECT_EQ(built["state"], "succeeded") << built.dump() << daemon.log();
+  const auto patrol = daemon.call(verb::post, "/api/v1/patrols", "", R"({"model_id": )" + id + "}");
+  EXPECT_EQ(patrol.status, 201) << patrol.body;
+  if (patrol.status != 201) return "";
+  return "/api/v1/patrols/" + std::to_string(patrol.json()["id"].get<int>()) + "/scans";
+}
+
+TEST(PipelineIntegration, WithoutTheCameraAPatrolStopIsSpatialOnlyAndSaysSo) {
+  // One sweep and three images per stop keep this test to a few stops' worth of seconds.
+  TempDir state;
+  DaemonProcess daemon(state, "hardware: {mode: sim, sim: {scene: " + kScene +
+                                  "}, acquisition: {sweep_pans_deg: [0], "
+                                  "image_pans_deg: [-30, 0, 30]}}\n");
+  daemon.start();
+  const auto ticket = daemon.call(verb::post, "/api/v1/events/tickets").json()["ticket"];
+  EventReader reader(daemon.port(), ticket.get<std::string>());
+  const std::string at = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
+  const std::string stops = one_stop_patrol(daemon, "nocam", at);
+  ASSERT_FALSE(stops.empty());
+
+  // The camera times out at every grab: the stop is kept, placed at its odometry, and
+  // tested in space only.
+  ASSERT_EQ(
+      daemon.call(verb::put, "/api/v1/sim/faults", "", R"({"device": "camera", "kind": "timeout"})")
+          .status,
+      200);
+  const auto blind = wait_job(daemon, daemon.call(verb::post, stops, "", at).json()["job_id"], 600);
+  ASSERT_EQ(blind["state"], "succeeded") << blind.dump() << daemon.log();
+  const auto& r = blind["result"];
+  EXPECT_EQ(r["outcome"], "detected");
+  EXPECT_EQ(r["colour"], "unavailable: sim camera: timeout: injected fault") << r.dump();
+  EXPECT_EQ(r["registration"]["pose_source"], "odometry");
+  EXPECT_EQ(r["labels"]["colour"], 0);                    // no colour test ran
+  EXPECT_GT(r["labels"]["unchanged"].get<int>(), 10000);  // the sweep was scored in space
+  const auto detection =
+      daemon.call(verb::get, "/api/v1/detections/" + std::to_string(r["detection_id"].get<int>()));
+  ASSERT_EQ(detection.status, 200);
+  EXPECT_EQ(detection.json()["colour"], r["colour"]);
+  const auto regions = daemon.call(
+      verb::get, "/api/v1/detections/" + std::to_string(r["detection_id"].get<int>()) + "/regions");
+  for (const auto& region : regions.json()["items"]) EXPECT_NE(region["kind"], "colour");
+  bool camera_down = false;
+  for (const auto& d : daemon.call(verb::get, "/api/v1/status").json()["hardware"]["devices"]) {
+    if (d["name"] == "sim camera") camera_down = !d["available"].get<bool>();
+  }
+  EXPECT_TRUE(camera_down);
+
+  // Repaired: the next stop has its colours and its registration again.
+  ASSERT_EQ(
+      daemon.call(verb::put, "/api/v1/sim/faults", "", R"({"device": "camera", "kind": null})")
+          .status,
+      200);
+  const auto seen = wait_job(daemon, daemon.call(verb::post, stops, "", at).json()["job_id"], 600);
+  ASSERT_EQ(seen["state"], "succeeded") << seen.dump() << daemon.log();
+  EXPECT_EQ(seen["result"]["colour"], "available");
+  EXPECT_EQ(seen["result"]["registration"]["pose_source"], "registration");
+  std::vector<std::string> events;
+  for (int i = 0; i < 100 && events.size() < 2; ++i) {
+    events.clear();
+    for (const auto& e : reader.events()) {
+      const std::string type = e["type"];
+      if (type == "hardware.fault" || type == "hardware.recovered") {
+        events.push_back(type + ":" + e["data"]["device"].get<std::string>());
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(events, (std::vector<std::string>{"hardware.fault:sim camera",
+                                              "hardware.recovered:sim camera"}));
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+/// Latencies of GET /api/v1/status from `clients` threads, `per_client` requests each
+/// (fresh loopback connections), stopping early once `until` says so.
+struct Latencies {
+  std::vector<double> ms;
+  int errors = 0;
+  double percentile(double p) {
+    if (ms.empty()) return 0.0;
+    std::sort(ms.begin(), ms.end());
+    return ms[std::min(ms.size() - 1,
+                       static_cast<std::size_t>(p * static_cast<double>(ms.size())))];
+  }
+};
+Latencies hammer_status(const DaemonProcess& d, int clients, int per_client,
+                        const std::function<bool()>& until) {
+  Latencies out;
+  std::mutex m;
+  std::vector<std::thread> threads;
+  for (int c = 0; c < clients; ++c) {
+    threads.emplace_back([&] {
+      for (int i = 0; i < per_client && !until(); ++i) {
+        const auto t0 = Clock::now();
+        int status = 0;
+        try {
+          status = d.call(verb::get, "/api/v1/status").status;
+        } catch (const std::exception&) {
+        }
+        const double ms = 1000.0 * seconds_since(t0);
+        std::lock_guard lock(m);
+        if (status == 200) {
+          out.ms.push_back(ms);
+        } else {
+          ++out.errors;
+        }
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  return out;
+}
+
+// PATROL_LOAD_TEST=1: the latency of /api/v1/status with and without a patrol stop's
+// detection running (8 clients, at most 200 requests each, loopback).
+TEST(PipelineIntegration, StatusStaysFastWhileAStopIsDetected) {
+  const char* enabled = std::getenv("PATROL_LOAD_TEST");
+  if (enabled == nullptr || std::string(enabled) != "1")
+    GTEST_SKIP() << "PATROL_LOAD_TEST=1 runs it";
+  TempDir state;
+  DaemonProcess daemon(state, "hardware: {mode: sim, sim: {scene: " + kScene + "}}\n");
+  daemon.start();
+  const std::string at = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
+  const std::string stops = one_stop_patrol(daemon, "load", at);
+  ASSERT_FALSE(stops.empty());
+
+  Latencies idle = hammer_status(daemon, 8, 100, [] { return false; });
+  const auto job = daemon.call(verb::post, stops, "", at);
+  ASSERT_EQ(job.status, 202);
+  const std::string job_url = "/api/v1/jobs/" + std::to_string(job.json()["job_id"].get<int>());
+  std::atomic<bool> done{false};
+  std::thread watcher([&] {
+    while (!done) {
+      const std::string s = daemon.call(verb::get, job_url).json().value("state", "");
+      if (s != "queued" && s != "running") done = true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  });
+  const auto t0 = Clock::now();
+  Latencies busy = hammer_status(daemon, 8, 200, [&] { return done.load(); });
+  const double busy_s = seconds_since(t0);
+  done = true;
+  watcher.join();
+  const auto result = wait_job(daemon, job.json()["job_id"], 900);
+  EXPECT_EQ(result["state"], "succeeded") << result.dump();
+  EXPECT_EQ(idle.errors, 0);
+  EXPECT_EQ(busy.errors, 0);
+  const std::size_t idle_n = idle.ms.size(), busy_n = busy.ms.size();
+  std::printf(
+      "[ load     ] GET /api/v1/status, 8 clients: idle n=%zu p50 %.1f ms p99 %.1f ms; during "
+      "the patrol stop (%.1f s: acquire %.1f s, features %.2f s, register %.2f s, detect %.2f s) "
+      "n=%zu p50 %.1f ms p99 %.1f ms max %.1f ms\n",
+      idle_n, idle.percentile(0.5), idle.percentile(0.99), busy_s,
+      result["result"]["timings"].value("acquire_s", 0.0),
+      result["result"]["timings"].value("features_s", 0.0),
+      result["result"]["timings"].value("register_s", 0.0),
+      result["result"]["timings"].value("detect_s", 0.0), busy_n, busy.percentile(0.5),
+      busy.percentile(0.99), busy.percentile(1.0));
+  EXPECT_GT(busy_n, 100U);  // the stop lasted long enough to measure
   EXPECT_EQ(daemon.terminate(), 0);
 }
 

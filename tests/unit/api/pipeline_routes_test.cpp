@@ -45,6 +45,16 @@ class FakePipeline : public PipelineService {
     return {{"id", 3}, {"model_id", model_id}};
   }
   std::optional<nlohmann::json> find_patrol(std::int64_t) override { return std::nullopt; }
+  storage::Page<nlohmann::json> list_patrols(int limit, std::optional<std::int64_t> cursor,
+                                             const std::optional<std::string>& state) override {
+    last_limit = limit;
+    last_cursor = cursor;
+    last_state = state;
+    storage::Page<nlohmann::json> page;
+    page.items = {nlohmann::json{{"id", 9}, {"state", state.value_or("running")}}};
+    page.next_cursor = 9;
+    return page;
+  }
   std::int64_t patrol_scan(std::int64_t, std::optional<PoseInput>, const Principal&) override {
     return 14;
   }
@@ -76,6 +86,9 @@ class FakePipeline : public PipelineService {
   nlohmann::json status() override { return {}; }
 
   std::optional<PoseInput> last_pose;
+  int last_limit = 0;
+  std::optional<std::int64_t> last_cursor;
+  std::optional<std::string> last_state;
   RouteInput last_route;
   bool last_finish = false;
   std::optional<double> last_voxel;
@@ -154,6 +167,33 @@ TEST(PipelineRoutes, OneStopTakesAnOptionalPose) {
   EXPECT_DOUBLE_EQ(x.fake.last_pose->yaw_rad, 0.5);
   expect_field(f.request(http::verb::post, "/api/v1/models/7/scans", x.op, R"({"pose": [3, 4]})"),
                "pose");
+}
+
+TEST(PipelineRoutes, PatrolsAreListedPageByPage) {
+  Fixture x;
+  auto& f = x.f;
+  const auto all = f.request(http::verb::get, "/api/v1/patrols", x.viewer);
+  ASSERT_EQ(all.result(), http::status::ok) << all.body();
+  EXPECT_EQ(body_of(all)["items"].size(), 1U);
+  EXPECT_EQ(body_of(all)["items"][0]["id"], 9);
+  EXPECT_EQ(body_of(all)["next_cursor"], "9");  // opaque to clients, a string
+  EXPECT_EQ(x.fake.last_limit, 50);             // api.default_page_size
+  EXPECT_FALSE(x.fake.last_cursor);
+  EXPECT_FALSE(x.fake.last_state);
+
+  ASSERT_EQ(f.request(http::verb::get, "/api/v1/patrols?limit=2&cursor=9&state=finished", x.viewer)
+                .result(),
+            http::status::ok);
+  EXPECT_EQ(x.fake.last_limit, 2);
+  EXPECT_EQ(x.fake.last_cursor, 9);
+  EXPECT_EQ(x.fake.last_state, "finished");
+
+  const auto bad = f.request(http::verb::get, "/api/v1/patrols?state=paused", x.viewer);
+  EXPECT_EQ(bad.result(), http::status::bad_request) << bad.body();
+  EXPECT_EQ(body_of(bad)["parameter"], "state");
+  EXPECT_EQ(f.request(http::verb::get, "/api/v1/patrols?limit=0", x.viewer).result(),
+            http::status::bad_request);
+  EXPECT_EQ(f.request(http::verb::get, "/api/v1/patrols").result(), http::status::unauthorized);
 }
 
 TEST(PipelineRoutes, RolesAndIds) {

@@ -121,5 +121,43 @@ TEST(DetectionRepository, ADetectionOfAnUnknownModelIsRefusedWhole) {
   EXPECT_EQ(rows, 0);
 }
 
+TEST(DetectionRepository, PatrolsAreListedNewestFirstPageByPageAndByState) {
+  TempDir dir;
+  Database db(dir / "p.db");
+  DetectionRepository detections(db);
+  const std::int64_t model = ModelRepository(db).create("lab", "{}", 0.0).id;
+  std::vector<std::int64_t> ids;
+  for (int k = 0; k < 5; ++k) ids.push_back(detections.start_patrol(model, 10.0 + k).id);
+  detections.end_patrol(ids[1], PatrolState::kFinished, 20.0);
+  detections.end_patrol(ids[3], PatrolState::kFailed, 21.0);
+
+  const auto first = detections.list_patrols(2, std::nullopt);
+  ASSERT_EQ(first.items.size(), 2U);
+  EXPECT_EQ(first.items[0].id, ids[4]);
+  EXPECT_EQ(first.items[1].id, ids[3]);
+  EXPECT_EQ(first.items[1].state, PatrolState::kFailed);
+  EXPECT_DOUBLE_EQ(*first.items[1].finished_at, 21.0);
+  ASSERT_TRUE(first.next_cursor);
+  const auto second = detections.list_patrols(2, first.next_cursor);
+  ASSERT_EQ(second.items.size(), 2U);
+  EXPECT_EQ(second.items[0].id, ids[2]);
+  EXPECT_EQ(second.items[1].id, ids[1]);
+  const auto last = detections.list_patrols(2, second.next_cursor);
+  ASSERT_EQ(last.items.size(), 1U);
+  EXPECT_EQ(last.items[0].id, ids[0]);
+  EXPECT_DOUBLE_EQ(last.items[0].created_at, 10.0);
+  EXPECT_FALSE(last.items[0].finished_at);
+  EXPECT_FALSE(last.next_cursor);
+
+  const auto running = detections.list_patrols(10, std::nullopt, PatrolState::kRunning);
+  ASSERT_EQ(running.items.size(), 3U);
+  EXPECT_EQ(running.items[0].id, ids[4]);
+  EXPECT_EQ(running.items[1].id, ids[2]);
+  EXPECT_EQ(running.items[2].id, ids[0]);
+  const auto finished = detections.list_patrols(10, std::nullopt, PatrolState::kFinished);
+  ASSERT_EQ(finished.items.size(), 1U);
+  EXPECT_EQ(finished.items[0].id, ids[1]);
+}
+
 }  // namespace
 }  // namespace patrol::storage

@@ -90,6 +90,68 @@ TEST(Config, EveryKeyIsDocumentedAndInTheExample) {
   EXPECT_EQ(example.dispatcher.timeout, defaults.dispatcher.timeout);
   EXPECT_EQ(example.dispatcher.backoff_max_s, defaults.dispatcher.backoff_max_s);
   EXPECT_EQ(example.web_root, defaults.web_root);
+  EXPECT_EQ(example.laser_device, defaults.laser_device);
+  EXPECT_EQ(example.laser_baud, defaults.laser_baud);
+  EXPECT_EQ(example.pantilt_driver, defaults.pantilt_driver);
+  EXPECT_EQ(example.camera_source, defaults.camera_source);
+  EXPECT_EQ(example.hardware_poll, defaults.hardware_poll);
+  EXPECT_EQ(example.acquisition.sweep_pans_deg, defaults.acquisition.sweep_pans_deg);
+  EXPECT_EQ(example.acquisition.image_pans_deg, defaults.acquisition.image_pans_deg);
+  EXPECT_EQ(example.calibration_file, defaults.calibration_file);
+}
+
+TEST(Config, RealDevicesAreConfiguredAndCheckedKeyByKey) {
+  const Config c = parse_config(
+      "hardware:\n"
+      "  mode: devices\n"
+      "  laser: {device: /dev/serial/by-id/lms, baud: 38400, fov_deg: 180, resolution_deg: 0.5}\n"
+      "  pantilt: {driver: powercube, device: /dev/ttyS1, baud: 19200}\n"
+      "  camera: {source: 'images:/data/img_%04d.png', settle_frames: 0}\n"
+      "  calibration: /etc/patrold/calibration.json\n"
+      "  poll_ms: 250\n"
+      "  acquisition: {sweep_pans_deg: [0], image_pans_deg: [], tilt_to_deg: 20}\n",
+      "dev.yaml");
+  EXPECT_EQ(c.hardware_mode, "devices");
+  EXPECT_EQ(c.laser_device, "/dev/serial/by-id/lms");
+  EXPECT_EQ(c.laser_baud, 38400U);
+  EXPECT_EQ(c.laser_fov_deg, 180);
+  EXPECT_DOUBLE_EQ(c.laser_resolution_deg, 0.5);
+  EXPECT_EQ(c.pantilt_driver, "powercube");
+  EXPECT_EQ(c.pantilt_device, "/dev/ttyS1");
+  EXPECT_EQ(c.pantilt_baud, 19200U);
+  EXPECT_EQ(c.camera_source, "images:/data/img_%04d.png");
+  EXPECT_EQ(c.camera_settle_frames, 0);
+  EXPECT_EQ(c.calibration_file, std::filesystem::path("/etc/patrold/calibration.json"));
+  EXPECT_EQ(c.hardware_poll, std::chrono::milliseconds(250));
+  EXPECT_EQ(c.acquisition.sweep_pans_deg, std::vector<double>{0.0});
+  EXPECT_TRUE(c.acquisition.image_pans_deg.empty());
+  EXPECT_DOUBLE_EQ(c.acquisition.tilt_to_deg, 20.0);
+  EXPECT_DOUBLE_EQ(c.acquisition.tilt_from_deg, -40.0);  // untouched: the paper's
+
+  const auto message = [](const std::string& yaml) {
+    try {
+      parse_config(yaml, "bad.yaml");
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message("hardware: {laser: {baud: 115200}}").find("not an LMS 200 rate"),
+            std::string::npos);
+  EXPECT_NE(message("hardware: {laser: {fov_deg: 180}}").find("no 180 deg variant at 0.25"),
+            std::string::npos);
+  EXPECT_NE(message("hardware: {laser: {resolution_deg: 0.3}}").find("0.25, 0.5 or 1"),
+            std::string::npos);
+  EXPECT_NE(message("hardware: {pantilt: {driver: evi}}").find("'evi' is not ptu or powercube"),
+            std::string::npos);
+  EXPECT_NE(message("hardware: {laser: {device: ''}}").find("must not be empty"),
+            std::string::npos);
+  EXPECT_NE(message("hardware: {acquisition: {sweep_pans_deg: []}}").find("must not be empty"),
+            std::string::npos);
+  EXPECT_NE(message("hardware: {acquisition: {sweep_pans_deg: [0, 400]}}").find("outside"),
+            std::string::npos);
+  EXPECT_NE(message("hardware: {camera: {sourc: x}}").find("hardware.camera.sourc: unknown key"),
+            std::string::npos);
 }
 
 }  // namespace
