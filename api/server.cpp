@@ -403,12 +403,6 @@ Server::Server(asio::io_context& io, Router& router, EventHub& hub, storage::Eve
     throw std::runtime_error(tls->key.string() +
                              ": cannot load the TLS private key: " + e.code().message());
   }
-  // A key of another certificate would only show at the first handshake, as a failure
-  // every client sees and the daemon never explains.
-  if (SSL_CTX_check_private_key(ctx.native_handle()) != 1) {
-    throw std::runtime_error(tls->key.string() + ": the TLS private key does not belong to " +
-                             tls->certificate.string());
-  }
 }
 
 Server::~Server() {

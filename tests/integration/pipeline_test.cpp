@@ -345,12 +345,14 @@ TEST(PipelineIntegration, WithoutTheCameraAPatrolStopIsSpatialOnlyAndSaysSo) {
   EXPECT_EQ(detection.json()["colour"], r["colour"]);
   const auto regions = daemon.call(
       verb::get, "/api/v1/detections/" + std::to_string(r["detection_id"].get<int>()) + "/regions");
-  for (const auto& region : regions.json()["items"]) EXPECT_NE(region["kind"], "colour");
+  const nlohmann::json region_list = regions.json();
+  for (const auto& region : region_list["items"]) EXPECT_NE(region["kind"], "colour");
   bool camera_down = false;
-  for (const auto& d : daemon.call(verb::get, "/api/v1/status").json()["hardware"]["devices"]) {
+  const nlohmann::json status = daemon.call(verb::get, "/api/v1/status").json();
+  for (const auto& d : status["hardware"]["devices"]) {
     if (d["name"] == "sim camera") camera_down = !d["available"].get<bool>();
   }
-  EXPECT_TRUE(camera_down);
+  EXPECT_TRUE(camera_down) << status.dump();
 
   // Repaired: the next stop has its colours and its registration again.
   ASSERT_EQ(

@@ -99,7 +99,11 @@ TEST(TlsIntegration, AKeyOfAnotherCertificateStopsTheDaemonAtStart) {
     daemon.start();
     FAIL() << "patrold started with a key that does not belong to its certificate";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("does not belong to"), std::string::npos) << e.what();
+    // OpenSSL checks the key against the certificate as it loads it.
+    const std::string why = e.what();
+    EXPECT_NE(why.find("other-key.pem: cannot load the TLS private key: key values mismatch"),
+              std::string::npos)
+        << why;
   }
 }
 

@@ -299,5 +299,38 @@ TEST(StopAcquisition, DeviceFaultsPropagateAsTypedErrors) {
   EXPECT_THROW(acquire_stop(rig.devices(), params), DeviceError);
 }
 
+TEST(StopAcquisition, WithImagesOptionalAFailingCameraEndsTheImagesNotTheStop) {
+  const sim::World world = sim::build_world(sim::parse_scene(box_room(), "box"), "reference");
+  sim::SimRig rig(world, {});
+  rig.teleport(planar_pose(0, 0, 0));
+  rig.faults().camera = DeviceErrorKind::kTimeout;
+  AcquisitionParams params = straight_ahead(-10.0, 10.0);
+  params.image_pans_deg = {-30.0, 0.0, 30.0};
+  params.images_optional = true;
+  std::vector<std::string> steps;
+  AcquisitionReport report;
+  const RawScan raw = acquire_stop(
+      rig.devices(), params,
+      [&](std::string_view what, int done, int total) {
+        steps.push_back(std::string(what) + " " + std::to_string(done) + "/" +
+                        std::to_string(total));
+      },
+      &report);
+  ASSERT_EQ(raw.sweeps.size(), 1U);
+  // 20 deg at 10 deg/s: 2 s of lines at 18.75 Hz (0.25 deg), give or take the ends.
+  EXPECT_NEAR(static_cast<double>(raw.sweeps[0].lines.size()), 37.5, 2.0);
+  EXPECT_TRUE(raw.images.empty());
+  ASSERT_TRUE(report.camera_failure);
+  EXPECT_EQ(std::string(report.camera_failure->what()), "sim camera: timeout: injected fault");
+  // The sweep, then one step for all skipped images: progress still reaches its total.
+  EXPECT_EQ(steps, (std::vector<std::string>{"sweep 1/4", "images skipped (camera failed) 4/4"}));
+
+  rig.faults().camera.reset();
+  AcquisitionReport fine;
+  const RawScan seen = acquire_stop(rig.devices(), params, {}, &fine);
+  EXPECT_EQ(seen.images.size(), 3U);
+  EXPECT_FALSE(fine.camera_failure);
+}
+
 }  // namespace
 }  // namespace patrol
