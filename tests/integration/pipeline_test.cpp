@@ -15,6 +15,7 @@
 #include <boost/beast/websocket.hpp>
 #include <cstdlib>
 #include <functional>
+#include <map>
 #include <mutex>
 #include <numbers>
 #include <set>
@@ -379,26 +380,31 @@ TEST(PipelineIntegration, WithoutTheCameraAPatrolStopIsSpatialOnlyAndSaysSo) {
   EXPECT_EQ(daemon.terminate(), 0);
 }
 
-/// Latencies of GET /api/v1/status from `clients` threads, `per_client` requests each
-/// (fresh loopback connections), stopping early once `until` says so.
+/// Latencies of GET /api/v1/status, ms, one series per phase.
 struct Latencies {
-  std::vector<double> ms;
+  std::map<std::string, std::vector<double>> ms;
   int errors = 0;
-  double percentile(double p) {
-    if (ms.empty()) return 0.0;
-    std::sort(ms.begin(), ms.end());
-    return ms[std::min(ms.size() - 1,
-                       static_cast<std::size_t>(p * static_cast<double>(ms.size())))];
+  double percentile(const std::string& phase, double p) {
+    auto& v = ms[phase];
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v[std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size())))];
   }
 };
+
+/// `clients` threads, each sending at most `per_client` requests (fresh loopback
+/// connections) until `phase()` returns "", each latency filed under the phase its
+/// request started in.
 Latencies hammer_status(const DaemonProcess& d, int clients, int per_client,
-                        const std::function<bool()>& until) {
+                        const std::function<std::string()>& phase) {
   Latencies out;
   std::mutex m;
   std::vector<std::thread> threads;
   for (int c = 0; c < clients; ++c) {
     threads.emplace_back([&] {
-      for (int i = 0; i < per_client && !until(); ++i) {
+      for (int i = 0; i < per_client; ++i) {
+        const std::string in = phase();
+        if (in.empty()) break;
         const auto t0 = Clock::now();
         int status = 0;
         try {
@@ -408,7 +414,7 @@ Latencies hammer_status(const DaemonProcess& d, int clients, int per_client,
         const double ms = 1000.0 * seconds_since(t0);
         std::lock_guard lock(m);
         if (status == 200) {
-          out.ms.push_back(ms);
+          out.ms[in].push_back(ms);
         } else {
           ++out.errors;
         }
@@ -419,8 +425,10 @@ Latencies hammer_status(const DaemonProcess& d, int clients, int per_client,
   return out;
 }
 
-// PATROL_LOAD_TEST=1: the latency of /api/v1/status with and without a patrol stop's
-// detection running (8 clients, at most 200 requests each, loopback).
+// PATROL_LOAD_TEST=1: the latency of /api/v1/status from 8 loopback clients without a job,
+// and while a patrol stop runs (the paper's 3 sweeps and 7 images), split into its
+// acquisition (job progress < 0.6) and the rest: colourising, SIFT features,
+// registration, detection and storing on the job pool. At most 5000 requests a client.
 TEST(PipelineIntegration, StatusStaysFastWhileAStopIsDetected) {
   const char* enabled = std::getenv("PATROL_LOAD_TEST");
   if (enabled == nullptr || std::string(enabled) != "1")
@@ -432,39 +440,46 @@ TEST(PipelineIntegration, StatusStaysFastWhileAStopIsDetected) {
   const std::string stops = one_stop_patrol(daemon, "load", at);
   ASSERT_FALSE(stops.empty());
 
-  Latencies idle = hammer_status(daemon, 8, 100, [] { return false; });
+  Latencies idle = hammer_status(daemon, 8, 100, [] { return std::string("idle"); });
   const auto job = daemon.call(verb::post, stops, "", at);
   ASSERT_EQ(job.status, 202);
   const std::string job_url = "/api/v1/jobs/" + std::to_string(job.json()["job_id"].get<int>());
-  std::atomic<bool> done{false};
+  std::mutex phase_mutex;
+  std::string phase = "acquiring";
   std::thread watcher([&] {
-    while (!done) {
-      const std::string s = daemon.call(verb::get, job_url).json().value("state", "");
-      if (s != "queued" && s != "running") done = true;
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    for (;;) {
+      const nlohmann::json j = daemon.call(verb::get, job_url).json();
+      const std::string s = j.value("state", "");
+      std::lock_guard lock(phase_mutex);
+      if (s != "queued" && s != "running") {
+        phase = "";
+        return;
+      }
+      phase = j.value("progress", 0.0) < 0.6 ? "acquiring" : "processing";
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
   });
-  const auto t0 = Clock::now();
-  Latencies busy = hammer_status(daemon, 8, 200, [&] { return done.load(); });
-  const double busy_s = seconds_since(t0);
-  done = true;
+  Latencies busy = hammer_status(daemon, 8, 5000, [&] {
+    std::lock_guard lock(phase_mutex);
+    return phase;
+  });
   watcher.join();
   const auto result = wait_job(daemon, job.json()["job_id"], 900);
   EXPECT_EQ(result["state"], "succeeded") << result.dump();
   EXPECT_EQ(idle.errors, 0);
   EXPECT_EQ(busy.errors, 0);
-  const std::size_t idle_n = idle.ms.size(), busy_n = busy.ms.size();
+  const auto& t = result["result"]["timings"];
   std::printf(
-      "[ load     ] GET /api/v1/status, 8 clients: idle n=%zu p50 %.1f ms p99 %.1f ms; during "
-      "the patrol stop (%.1f s: acquire %.1f s, features %.2f s, register %.2f s, detect %.2f s) "
-      "n=%zu p50 %.1f ms p99 %.1f ms max %.1f ms\n",
-      idle_n, idle.percentile(0.5), idle.percentile(0.99), busy_s,
-      result["result"]["timings"].value("acquire_s", 0.0),
-      result["result"]["timings"].value("features_s", 0.0),
-      result["result"]["timings"].value("register_s", 0.0),
-      result["result"]["timings"].value("detect_s", 0.0), busy_n, busy.percentile(0.5),
-      busy.percentile(0.99), busy.percentile(1.0));
-  EXPECT_GT(busy_n, 100U);  // the stop lasted long enough to measure
+      "[ load     ] GET /api/v1/status, 8 clients: idle n=%zu p50 %.1f ms p99 %.1f ms; stop "
+      "acquiring (%.1f s) n=%zu p50 %.1f ms p99 %.1f ms; processing (features %.2f s, "
+      "register %.2f s, detect %.2f s, store %.2f s) n=%zu p50 %.1f ms p99 %.1f ms max %.1f ms\n",
+      idle.ms["idle"].size(), idle.percentile("idle", 0.5), idle.percentile("idle", 0.99),
+      t.value("acquire_s", 0.0), busy.ms["acquiring"].size(), busy.percentile("acquiring", 0.5),
+      busy.percentile("acquiring", 0.99), t.value("features_s", 0.0), t.value("register_s", 0.0),
+      t.value("detect_s", 0.0), t.value("store_s", 0.0), busy.ms["processing"].size(),
+      busy.percentile("processing", 0.5), busy.percentile("processing", 0.99),
+      busy.percentile("processing", 1.0));
+  EXPECT_GT(busy.ms["processing"].size(), 50U);  // the detection was measured, not missed
   EXPECT_EQ(daemon.terminate(), 0);
 }
 
