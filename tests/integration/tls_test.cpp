@@ -8,6 +8,7 @@
 
 #include <boost/asio/ssl.hpp>
 #include <boost/beast/ssl.hpp>
+#include <cstdio>
 
 #include "daemon_process.hpp"
 
@@ -72,6 +73,7 @@ TEST(TlsIntegration, TheApiIsServedOverHttpsOnly) {
   const TlsReply health = get_tls(daemon.port(), "/health", state / "cert.pem");
   EXPECT_EQ(health.status, 200) << health.body;
   EXPECT_TRUE(health.protocol == "TLSv1.2" || health.protocol == "TLSv1.3") << health.protocol;
+  std::printf("[ tls      ] negotiated %s\n", health.protocol.c_str());
   const TlsReply status = get_tls(daemon.port(), "/api/v1/status", state / "cert.pem");
   EXPECT_EQ(status.status, 200) << status.body;
   EXPECT_EQ(nlohmann::json::parse(status.body)["hardware"]["acquisition"], "simulated");
