@@ -78,6 +78,7 @@ class Hardware {
   virtual bool tracks_health() const { return false; }
   /// The listener of health changes (tracks_health() only); replacing it waits for a
   /// call in progress, so after set_health_listener({}) it is never called again.
+  // NOLINTNEXTLINE(performance-unnecessary-value-param): overrides move it into place
   virtual void set_health_listener(HardwareListener /*listener*/) {}
   /// Devices for /status: [{name, model, port, available, error, ...}] (tracks_health()).
   virtual nlohmann::json devices() const { return nlohmann::json::array(); }

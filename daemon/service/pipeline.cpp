@@ -43,9 +43,10 @@ std::optional<Transform> pose_from_json(const nlohmann::json& j) {
   if (!m.is_array() || m.size() != 16) return std::nullopt;
   Transform T = Transform::Identity();
   for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 4; ++c)
+    for (int c = 0; c < 4; ++c) {
       T.matrix()(r, c) =
           m[static_cast<std::size_t>(r) * 4 + static_cast<std::size_t>(c)].get<double>();
+    }
   }
   return T;
 }
