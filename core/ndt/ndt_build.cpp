@@ -226,6 +226,14 @@ class CellFitter {
   }
   bool wants_colour_split(const Moments& m) const {
     if (!use_colour_ || !params_.colour_split || m.colour_count < params_.min_points) return false;
+    // No eigenvalue of a symmetric matrix exceeds its Frobenius norm in magnitude: below
+    // the threshold there, the answer is no without the eigensolver (most cells: camera
+    // noise alone gives a norm of ~16 RGB^2 against 100 for a deviation of 10).
+    const double bound = m.colour_cov.norm();
+    const double t = params_.colour_split_threshold;
+    if (params_.colour_split_criterion == SplitCriterion::kVariance ? bound <= t : bound <= t * t) {
+      return false;
+    }
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
     es.computeDirect(m.colour_cov, Eigen::EigenvaluesOnly);
     return largest(es.eigenvalues(), params_.colour_split_criterion) >
@@ -357,6 +365,13 @@ struct Chunk {
 void bin(const PointCloud& cloud, std::size_t first, std::size_t last, double cell_size,
          bool use_colour, Chunk& chunk, std::uint16_t* local) {
   const auto inv_cell = static_cast<float>(1.0 / cell_size);
+  // A chunk of scan points covers a few hundred cells: reserved so that they rarely grow
+  // (growth copies every Sums, and its fresh pages fault).
+  constexpr std::size_t kExpectedCells = 1024;
+  chunk.keys.reserve(kExpectedCells);
+  chunk.cells.reserve(kExpectedCells);
+  chunk.corners.reserve(kExpectedCells);
+  chunk.sums.reserve(kExpectedCells);
   // Consecutive points mostly share a cell, or alternate between two (a floor at z = 0).
   std::uint64_t key0 = ndt_detail::kEmptyKey;
   std::uint64_t key1 = ndt_detail::kEmptyKey;
@@ -449,6 +464,14 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
   std::vector<CellIndex> cells;
   std::vector<Eigen::Vector3d> corners;
   std::vector<Sums> sums;
+  // Reserved for the most cells there can be (each chunk's all new): growing instead
+  // would copy every Sums and touch fresh pages at each doubling; reserved pages that
+  // are never used are never touched.
+  std::size_t local_cells = 0;
+  for (const Chunk& chunk : chunks) local_cells += chunk.keys.size();
+  cells.reserve(local_cells);
+  corners.reserve(local_cells);
+  sums.reserve(local_cells);
   for (Chunk& chunk : chunks) {
     stats.skipped_non_finite += chunk.non_finite;
     stats.skipped_out_of_range += chunk.out_of_range;
@@ -478,7 +501,6 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
   // Cells with at least min_points get Gaussians (Sec. IV). Most need no split: their
   // Gaussian comes from the sums. The points of those that split are gathered, each
   // cell's together and in cloud order, for the recursion.
-  std::vector<Moments> moments(cells.size());
   std::vector<std::size_t> gathered_at(cells.size(), kNotGathered);
   std::vector<std::uint32_t> model_cells;
   std::size_t gathered = 0;
@@ -492,8 +514,9 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
         continue;
       }
       model_cells.push_back(id);
-      moments[id] = moments_of(sums[id], corners[id]);
-      if (probe.splits(moments[id])) {
+      // Not kept: the tasks recompute them (a few divisions) cheaper than a table of
+      // them costs in page faults.
+      if (probe.splits(moments_of(sums[id], corners[id]))) {
         gathered_at[id] = gathered;
         gathered += static_cast<std::size_t>(sums[id].position.n);
       }
@@ -528,7 +551,7 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
   {
     std::size_t points_in_task = 0;
     for (std::size_t k = 0; k < model_cells.size(); ++k) {
-      points_in_task += moments[model_cells[k]].count;
+      points_in_task += static_cast<std::size_t>(sums[model_cells[k]].position.n);
       if (points_in_task >= kChunk && k + 1 < model_cells.size()) {
         task_start.push_back(k + 1);
         points_in_task = 0;
@@ -544,10 +567,10 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
     for (std::size_t k = task_start[t]; k < task_start[t + 1]; ++k) {
       const std::uint32_t id = model_cells[k];
       if (gathered_at[id] == kNotGathered) {
-        fitter.emit(moments[id], cells[id]);
+        fitter.emit(moments_of(sums[id], corners[id]), cells[id]);
       } else {
         std::uint32_t* begin = order.get() + gathered_at[id];
-        fitter.fit(begin, begin + moments[id].count, cells[id], corners[id], sums[id], 0);
+        fitter.fit(begin, begin + sums[id].position.n, cells[id], corners[id], sums[id], 0);
       }
     }
   });
