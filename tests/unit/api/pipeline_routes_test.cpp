@@ -56,7 +56,7 @@ class FakePipeline : public PipelineService {
   std::optional<nlohmann::json> find_patrol(std::int64_t) override { return std::nullopt; }
   storage::Page<nlohmann::json> list_patrols(int limit, std::optional<std::int64_t> cursor,
                                              const std::optional<std::string>& state) override {
-    last_limit = limit;
+    patrols_limit = limit;
     last_cursor = cursor;
     last_state = state;
     storage::Page<nlohmann::json> page;
@@ -95,7 +95,7 @@ class FakePipeline : public PipelineService {
   nlohmann::json status() override { return {}; }
 
   std::optional<PoseInput> last_pose;
-  int last_limit = 0;
+  int patrols_limit = 0;
   std::optional<std::int64_t> last_cursor;
   std::optional<std::string> last_state;
   RouteInput last_route;
@@ -189,14 +189,14 @@ TEST(PipelineRoutes, PatrolsAreListedPageByPage) {
   EXPECT_EQ(body_of(all)["items"].size(), 1U);
   EXPECT_EQ(body_of(all)["items"][0]["id"], 9);
   EXPECT_EQ(body_of(all)["next_cursor"], "9");  // opaque to clients, a string
-  EXPECT_EQ(x.fake.last_limit, 50);             // api.default_page_size
+  EXPECT_EQ(x.fake.patrols_limit, 50);          // api.default_page_size
   EXPECT_FALSE(x.fake.last_cursor);
   EXPECT_FALSE(x.fake.last_state);
 
   ASSERT_EQ(f.request(http::verb::get, "/api/v1/patrols?limit=2&cursor=9&state=finished", x.viewer)
                 .result(),
             http::status::ok);
-  EXPECT_EQ(x.fake.last_limit, 2);
+  EXPECT_EQ(x.fake.patrols_limit, 2);
   EXPECT_EQ(x.fake.last_cursor, 9);
   EXPECT_EQ(x.fake.last_state, "finished");
 
