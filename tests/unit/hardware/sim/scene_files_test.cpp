@@ -78,7 +78,8 @@ TEST_P(SceneFile, EveryPoseIsFreeStandingInsideTheRoom) {
   check(changed, scene.route("patrol"));
 }
 
-INSTANTIATE_TEST_SUITE_P(Shipped, SceneFile, testing::Values("paper_lab", "office_wing"),
+INSTANTIATE_TEST_SUITE_P(Shipped, SceneFile,
+                         testing::Values("paper_lab", "office_wing", "store_lab"),
                          [](const testing::TestParamInfo<std::string>& p) { return p.param; });
 
 }  // namespace
