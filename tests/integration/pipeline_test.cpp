@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <numbers>
 #include <set>
@@ -392,17 +393,17 @@ struct Latencies {
   }
 };
 
-/// `clients` threads, each sending at most `per_client` requests (fresh loopback
+/// `clients` threads, each sending GET /api/v1/status back to back (fresh loopback
 /// connections) until `phase()` returns "", each latency filed under the phase its
 /// request started in.
-Latencies hammer_status(const DaemonProcess& d, int clients, int per_client,
+Latencies hammer_status(const DaemonProcess& d, int clients,
                         const std::function<std::string()>& phase) {
   Latencies out;
   std::mutex m;
   std::vector<std::thread> threads;
   for (int c = 0; c < clients; ++c) {
     threads.emplace_back([&] {
-      for (int i = 0; i < per_client; ++i) {
+      for (;;) {
         const std::string in = phase();
         if (in.empty()) break;
         const auto t0 = Clock::now();
@@ -425,14 +426,20 @@ Latencies hammer_status(const DaemonProcess& d, int clients, int per_client,
   return out;
 }
 
-// PATROL_LOAD_TEST=1: the latency of /api/v1/status from 8 loopback clients without a job,
-// and while a patrol stop runs (the paper's 3 sweeps and 7 images), split into its
-// acquisition (job progress < 0.6) and the rest: colourising, SIFT features,
-// registration, detection and storing on the job pool. At most 5000 requests a client.
-TEST(PipelineIntegration, StatusStaysFastWhileAStopIsDetected) {
+// PATROL_LOAD_TEST=1 (issue 7's load acceptance): 50 loopback HTTP clients GET
+// /api/v1/status back to back for 60 s while 20 websocket clients follow the event stream
+// and patrol stops (the paper's 3 sweeps and 7 images each) are queued one after another,
+// so an acquisition or a detection runs the whole time. Latencies are split by what the
+// current stop is doing: its acquisition (job progress < 0.6) or the rest (colourising,
+// SIFT features, registration, detection, storing on the job pool). Bounded: 60 s of load,
+// then the last stop is waited for.
+TEST(PipelineIntegration, StatusStaysFastUnderLoadWhileStopsAreDetected) {
   const char* enabled = std::getenv("PATROL_LOAD_TEST");
   if (enabled == nullptr || std::string(enabled) != "1")
     GTEST_SKIP() << "PATROL_LOAD_TEST=1 runs it";
+  constexpr int kHttpClients = 50;
+  constexpr int kWebsocketClients = 20;
+  constexpr double kLoadSeconds = 60.0;
   TempDir state;
   DaemonProcess daemon(state, "hardware: {mode: sim, sim: {scene: " + kScene + "}}\n");
   daemon.start();
@@ -440,46 +447,102 @@ TEST(PipelineIntegration, StatusStaysFastWhileAStopIsDetected) {
   const std::string stops = one_stop_patrol(daemon, "load", at);
   ASSERT_FALSE(stops.empty());
 
-  Latencies idle = hammer_status(daemon, 8, 100, [] { return std::string("idle"); });
-  const auto job = daemon.call(verb::post, stops, "", at);
-  ASSERT_EQ(job.status, 202);
-  const std::string job_url = "/api/v1/jobs/" + std::to_string(job.json()["job_id"].get<int>());
+  const auto idle_until = Clock::now() + std::chrono::seconds(5);
+  Latencies idle = hammer_status(daemon, kHttpClients, [&] {
+    return Clock::now() < idle_until ? std::string("idle") : std::string();
+  });
+
+  std::vector<std::unique_ptr<EventReader>> readers;
+  for (int i = 0; i < kWebsocketClients; ++i) {
+    const auto ticket = daemon.call(verb::post, "/api/v1/events/tickets").json()["ticket"];
+    readers.push_back(std::make_unique<EventReader>(daemon.port(), ticket.get<std::string>()));
+  }
+
+  // Stops are queued one after another until the load ends; the phase is the current one's.
+  const auto load_until = Clock::now() + std::chrono::duration<double>(kLoadSeconds);
   std::mutex phase_mutex;
   std::string phase = "acquiring";
-  std::thread watcher([&] {
-    for (;;) {
-      const nlohmann::json j = daemon.call(verb::get, job_url).json();
-      const std::string s = j.value("state", "");
-      std::lock_guard lock(phase_mutex);
-      if (s != "queued" && s != "running") {
-        phase = "";
-        return;
+  int stops_done = 0;
+  int stops_refused = 0;  // 503: the queue is full (intended)
+  std::vector<std::string> failed;
+  std::thread driver([&] {
+    while (Clock::now() < load_until) {
+      const auto job = daemon.call(verb::post, stops, "", at);
+      if (job.status == 503) {
+        ++stops_refused;
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        continue;
       }
-      phase = j.value("progress", 0.0) < 0.6 ? "acquiring" : "processing";
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (job.status != 202) {
+        failed.push_back(job.body);
+        break;
+      }
+      const std::string url = "/api/v1/jobs/" + std::to_string(job.json()["job_id"].get<int>());
+      for (;;) {
+        const nlohmann::json j = daemon.call(verb::get, url).json();
+        const std::string s = j.value("state", "");
+        if (s != "queued" && s != "running") {
+          if (s == "succeeded") {
+            ++stops_done;
+          } else {
+            failed.push_back(j.dump());
+          }
+          break;
+        }
+        {
+          std::lock_guard lock(phase_mutex);
+          phase = j.value("progress", 0.0) < 0.6 ? "acquiring" : "processing";
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
     }
   });
-  Latencies busy = hammer_status(daemon, 8, 5000, [&] {
+  Latencies busy = hammer_status(daemon, kHttpClients, [&] {
+    if (Clock::now() >= load_until) return std::string();
     std::lock_guard lock(phase_mutex);
     return phase;
   });
-  watcher.join();
-  const auto result = wait_job(daemon, job.json()["job_id"], 900);
-  EXPECT_EQ(result["state"], "succeeded") << result.dump();
+  driver.join();
+
   EXPECT_EQ(idle.errors, 0);
   EXPECT_EQ(busy.errors, 0);
-  const auto& t = result["result"]["timings"];
-  std::printf(
-      "[ load     ] GET /api/v1/status, 8 clients: idle n=%zu p50 %.1f ms p99 %.1f ms; stop "
-      "acquiring (%.1f s) n=%zu p50 %.1f ms p99 %.1f ms; processing (features %.2f s, "
-      "register %.2f s, detect %.2f s, store %.2f s) n=%zu p50 %.1f ms p99 %.1f ms max %.1f ms\n",
-      idle.ms["idle"].size(), idle.percentile("idle", 0.5), idle.percentile("idle", 0.99),
-      t.value("acquire_s", 0.0), busy.ms["acquiring"].size(), busy.percentile("acquiring", 0.5),
-      busy.percentile("acquiring", 0.99), t.value("features_s", 0.0), t.value("register_s", 0.0),
-      t.value("detect_s", 0.0), t.value("store_s", 0.0), busy.ms["processing"].size(),
-      busy.percentile("processing", 0.5), busy.percentile("processing", 0.99),
-      busy.percentile("processing", 1.0));
+  EXPECT_TRUE(failed.empty()) << failed.front();
+  EXPECT_GE(stops_done, 1);
   EXPECT_GT(busy.ms["processing"].size(), 50U);  // the detection was measured, not missed
+  // Every websocket client saw the same events in sequence order, the jobs' among them.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const auto first = readers.front()->events();
+  std::size_t job_events = 0;
+  int detections = 0;
+  for (const auto& e : first) {
+    const std::string type = e.value("type", "");
+    job_events += type.rfind("job.", 0) == 0 ? 1 : 0;
+    detections += type == "detection.finished" ? 1 : 0;
+  }
+  EXPECT_GT(job_events, 0U);
+  EXPECT_EQ(detections, stops_done);
+  for (const auto& r : readers) {
+    const auto events = r->events();
+    ASSERT_EQ(events.size(), first.size());
+    std::int64_t last_seq = 0;
+    for (std::size_t i = 0; i < events.size(); ++i) {
+      EXPECT_EQ(events[i]["seq"], first[i]["seq"]);
+      EXPECT_GT(events[i]["seq"].get<std::int64_t>(), last_seq);
+      last_seq = events[i]["seq"].get<std::int64_t>();
+    }
+  }
+  std::printf(
+      "[ load     ] GET /api/v1/status, %d HTTP + %d websocket clients, %.0f s, %d stops done, "
+      "%d refused (503): idle n=%zu p50 %.1f ms p99 %.1f ms; acquiring n=%zu p50 %.1f ms p99 "
+      "%.1f ms; processing n=%zu p50 %.1f ms p99 %.1f ms max %.1f ms; %zu events to each "
+      "websocket client\n",
+      kHttpClients, kWebsocketClients, kLoadSeconds, stops_done, stops_refused,
+      idle.ms["idle"].size(), idle.percentile("idle", 0.5), idle.percentile("idle", 0.99),
+      busy.ms["acquiring"].size(), busy.percentile("acquiring", 0.5),
+      busy.percentile("acquiring", 0.99), busy.ms["processing"].size(),
+      busy.percentile("processing", 0.5), busy.percentile("processing", 0.99),
+      busy.percentile("processing", 1.0), first.size());
+  readers.clear();
   EXPECT_EQ(daemon.terminate(), 0);
 }
 
