@@ -516,7 +516,7 @@ TEST(PipelineIntegration, StatusStaysFastUnderLoadWhileStopsAreDetected) {
   int detections = 0;
   for (const auto& e : first) {
     const std::string type = e.value("type", "");
-    job_events += type.rfind("job.", 0) == 0 ? 1 : 0;
+    job_events += type.rfind("job.", 0) == 0 ? 1U : 0U;
     detections += type == "detection.finished" ? 1 : 0;
   }
   EXPECT_GT(job_events, 0U);
