@@ -15,6 +15,20 @@ nlohmann::json pose_json(const Transform& T) {
           {"matrix_row_major", m}};
 }
 
+std::optional<Transform> pose_from_json(const nlohmann::json& j) {
+  if (!j.is_object() || !j.contains("matrix_row_major")) return std::nullopt;
+  const auto& m = j["matrix_row_major"];
+  if (!m.is_array() || m.size() != 16) return std::nullopt;
+  Transform T = Transform::Identity();
+  for (std::size_t r = 0; r < 3; ++r) {
+    for (std::size_t c = 0; c < 4; ++c) {
+      if (!m[r * 4 + c].is_number()) return std::nullopt;
+      T.matrix()(static_cast<int>(r), static_cast<int>(c)) = m[r * 4 + c].get<double>();
+    }
+  }
+  return T;
+}
+
 nlohmann::json to_json(const RegistrationEvidence& e) {
   return {{"similarity", e.similarity},
           {"matches", e.matches},

@@ -103,23 +103,6 @@ struct PoseCache {
   }
 };
 
-// A 4x4 row-major matrix (JSON numbers round-trip a double exactly).
-nlohmann::json matrix_json(const Transform& T) {
-  nlohmann::json m = nlohmann::json::array();
-  for (int i = 0; i < 4; ++i) {
-    for (int j = 0; j < 4; ++j) m.push_back(T.matrix()(i, j));
-  }
-  return m;
-}
-
-Transform transform_from_matrix_json(const nlohmann::json& m) {
-  Transform T = Transform::Identity();
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 4; ++j) T.matrix()(i, j) = m.at(static_cast<std::size_t>(4 * i + j));
-  }
-  return T;
-}
-
 }  // namespace
 
 nlohmann::json registration_scan_json(const ReferenceModel& model, const std::string& id,
@@ -276,11 +259,16 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     colourise_s += colourise_s_k;
     progress.update(static_cast<int>(k), "registering " + raw.id);
     ModelRegistration r;
-    if (const auto hit = cache.scans.find(raw.id); hit != cache.scans.end()) {
+    const auto hit = cache.scans.find(raw.id);
+    const auto cached_pose =
+        hit != cache.scans.end()
+            ? storage::pose_from_json(hit->value("T_model_robot", nlohmann::json()))
+            : std::nullopt;
+    if (cached_pose) {
       // A cached pose: only what detection and the report use is restored.
       r.registration.trusted = (*hit)["json"].at("trusted").get<bool>();
       r.registration.explanation = (*hit)["json"].at("explanation").get<std::string>();
-      r.T_model_robot = transform_from_matrix_json((*hit)["T_model_robot"]);
+      r.T_model_robot = *cached_pose;
       run.registration_scans.push_back((*hit)["json"]);
       const nlohmann::json& sec = run.registration_scans.back()["seconds"];
       features_s += sec.at("features").get<double>();
@@ -300,7 +288,7 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
       run.registration_scans.back()["seconds"] = {
           {"colourise", colourise_s_k}, {"features", features_s_k}, {"register", register_s_k}};
       cache.scans[raw.id] = {{"json", run.registration_scans.back()},
-                             {"T_model_robot", matrix_json(r.T_model_robot)}};
+                             {"T_model_robot", storage::pose_json(r.T_model_robot)}};
       cache.changed = true;
     }
     const nlohmann::json& sec = run.registration_scans.back()["seconds"];

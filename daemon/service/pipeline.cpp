@@ -31,6 +31,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using storage::ModelStatus;
+using storage::pose_from_json;
 using storage::pose_json;
 
 double seconds_since(Clock::time_point t0) {
@@ -70,20 +71,6 @@ nlohmann::json gaussian_json(const NdtGaussian& g) {
           {"colour_mean",
            g.has_colour() ? nlohmann::json{g.colour_mean.x(), g.colour_mean.y(), g.colour_mean.z()}
                           : nlohmann::json(nullptr)}};
-}
-
-std::optional<Transform> pose_from_json(const nlohmann::json& j) {
-  if (!j.is_object() || !j.contains("matrix_row_major")) return std::nullopt;
-  const auto& m = j["matrix_row_major"];
-  if (!m.is_array() || m.size() != 16) return std::nullopt;
-  Transform T = Transform::Identity();
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 4; ++c) {
-      T.matrix()(r, c) =
-          m[static_cast<std::size_t>(r) * 4 + static_cast<std::size_t>(c)].get<double>();
-    }
-  }
-  return T;
 }
 
 std::vector<std::uint8_t> png(const cv::Mat& bgr) {

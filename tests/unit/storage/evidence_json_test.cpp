@@ -64,5 +64,20 @@ TEST(EvidenceJson, AResultCarriesItsVerdictEvidenceAndPose) {
   EXPECT_TRUE(to_json(r)["reference_scan"].is_null());
 }
 
+TEST(EvidenceJson, PoseFromJsonInvertsPoseJsonExactlyAndRejectsMalformedPoses) {
+  const Transform T = Eigen::Translation3d(1.5, -2.25, 0.125) *
+                      Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, -0.3, 1.0).normalized());
+  const auto back = pose_from_json(pose_json(T));
+  ASSERT_TRUE(back);
+  // JSON numbers round-trip a double exactly, so the pose does too.
+  EXPECT_EQ((back->matrix() - T.matrix()).cwiseAbs().maxCoeff(), 0.0);
+
+  EXPECT_FALSE(pose_from_json(nlohmann::json::array({1, 2, 3})));
+  EXPECT_FALSE(pose_from_json({{"matrix_row_major", nlohmann::json::array({1, 0, 0})}}));
+  nlohmann::json text = pose_json(T);
+  text["matrix_row_major"][5] = "one";
+  EXPECT_FALSE(pose_from_json(text));
+}
+
 }  // namespace
 }  // namespace patrol::storage
