@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <bit>
 #include <cassert>
 #include <cmath>
 #include <limits>
@@ -254,8 +255,10 @@ EIGEN_STRONG_INLINE Packet score_of(const Packet& d2) {
 
 }  // namespace
 
-// Points of one batch in structure-of-arrays form; lanes past `count` repeat the last
-// point, so that every lane computes something finite.
+// One packet of query points in structure-of-arrays form. Lanes whose `active` is 0 are
+// not scored (a lane past the end of the range, or a point of another cell than the one
+// the packet is scored against this time): they hold finite values, and the kernel
+// treats them as already explained, so they never keep a candidate from being skipped.
 struct ColourNdt::Batch {
   alignas(sizeof(Packet)) Lanes x{};
   alignas(sizeof(Packet)) Lanes y{};
@@ -263,44 +266,14 @@ struct ColourNdt::Batch {
   alignas(sizeof(Packet)) Lanes r{};
   alignas(sizeof(Packet)) Lanes g{};
   alignas(sizeof(Packet)) Lanes b{};
-  alignas(sizeof(Packet)) Lanes coloured{};     ///< 1 where the point has a colour, else 0
-  std::array<std::size_t, kLaneCount> index{};  ///< into the cloud
-  int count = 0;
+  alignas(sizeof(Packet)) Lanes coloured{};       ///< 1 where the point has a colour, else 0
+  alignas(sizeof(Packet)) Lanes active{};         ///< 1 where the lane is scored, else 0
   alignas(sizeof(Packet)) Lanes spatial_score{};  ///< out: from the best d_s^2
   alignas(
       sizeof(Packet)) Lanes colour_d2{};  ///< out: d_c^2 of the best joint candidate, inf if none
   alignas(sizeof(Packet)) Lanes colour_score{};  ///< out: from colour_d2
 
-  void add(std::size_t i, const Eigen::Vector3f& p, const Rgb* c) {
-    const auto k = static_cast<std::size_t>(count++);
-    index[k] = i;
-    x[k] = p.x();
-    y[k] = p.y();
-    z[k] = p.z();
-    if (c != nullptr) {
-      coloured[k] = 1.0F;
-      r[k] = c->r;
-      g[k] = c->g;
-      b[k] = c->b;
-    } else {
-      coloured[k] = 0.0F;
-      r[k] = g[k] = b[k] = 0.0F;
-    }
-  }
-  void pad() {
-    const auto last = static_cast<std::size_t>(count - 1);
-    for (auto k = static_cast<std::size_t>(count); k < kLaneCount; ++k) {
-      x[k] = x[last];
-      y[k] = y[last];
-      z[k] = z[last];
-      r[k] = r[last];
-      g[k] = g[last];
-      b[k] = b[last];
-      coloured[k] = coloured[last];
-    }
-  }
-  NdtPointScore result(int lane) const {
-    const auto k = static_cast<std::size_t>(lane);
+  NdtPointScore result(std::size_t k) const {
     NdtPointScore s{spatial_score[k], kNaN, ScoreStatus::kScored, ScoreStatus::kScored};
     if (coloured[k] == 0.0F) {
       s.colour_status = ScoreStatus::kNotColoured;
@@ -356,8 +329,7 @@ void ColourNdt::complete(Candidates& out) const {
 }
 
 void ColourNdt::score_batch(Batch& batch, Candidates& cand, const NdtQueryParams& q) const {
-  assert(cand.count > 0 && batch.count > 0);
-  batch.pad();
+  assert(cand.count > 0);
   if (q.distance == ScoreDistance::kOutsideSupport) {
     score_batch<true>(batch, cand, static_cast<float>(q.support_tolerance));
   } else {
@@ -381,9 +353,12 @@ void ColourNdt::score_batch(Batch& batch, Candidates& cand, float tolerance) con
   const Packet r = ei::pload<Packet>(batch.r.data());
   const Packet g = ei::pload<Packet>(batch.g.data());
   const Packet b = ei::pload<Packet>(batch.b.data());
-  // Lanes whose colour is scored: a coloured point and a model with colour statistics.
+  const Packet active = ei::pcmp_lt(zero, ei::pload<Packet>(batch.active.data()));
+  // Lanes whose colour is scored: an active coloured point and a model with colour
+  // statistics.
   const Packet want =
-      has_colour_ ? ei::pcmp_lt(zero, ei::pload<Packet>(batch.coloured.data())) : zero;
+      has_colour_ ? ei::pand(active, ei::pcmp_lt(zero, ei::pload<Packet>(batch.coloured.data())))
+                  : zero;
   const bool any_colour = ei::predux_any(want);
   // Sec. V-A: the best-fitting sub-cell (largest exp(-d^2), i.e. smallest d^2) decides
   // the spatial score. Sec. V-B pairs the colour statistics with "the selected cell";
@@ -405,7 +380,9 @@ void ColourNdt::score_batch(Batch& batch, Candidates& cand, float tolerance) con
   // Once the bound is 0 in every lane (each point lies within the support, widened by
   // the tolerance, of a Gaussian that also explains its colour: most points of an
   // unchanged scene), no candidate can change anything, and the rest are not looked at.
-  Packet best_spatial = inf;
+  // An inactive lane starts with the bound 0, as if already explained: it takes no
+  // candidate and keeps none from being skipped (its results are not used).
+  Packet best_spatial = ei::pselect(active, inf, zero);
   Packet best_joint = inf;
   Packet best_colour = inf;
   const auto settled = [&] {
@@ -478,38 +455,56 @@ void ColourNdt::score_batch(Batch& batch, Candidates& cand, float tolerance) con
 
 namespace {
 
-// The cell of a finite point and which half of it the point is in along each axis.
-struct Location {
-  CellIndex cell;
-  int corner = 0;
-  std::uint64_t key = ndt_detail::kEmptyKey;  // pack(cell); kEmptyKey: no valid cell
-  bool valid() const { return key != ndt_detail::kEmptyKey; }
-  // One comparison of the packed key instead of three of the coordinates and a flag:
-  // this runs once per point.
-  bool same(const Location& o) const { return key == o.key && corner == o.corner && valid(); }
+// The cells of points in structure-of-arrays form, one packet at a time: per point the
+// cell's integer coordinates as floats (exact: |q| < 2^20 < 2^24), the corner (bit k set
+// when the point is in the upper half of its cell along axis k; 0 unless asked for,
+// NeighbourCandidates::kNearCorner) and 1 where the point has a cell (finite and within
+// the grid's key range), else 0.
+struct CellLanes {
+  float* x;
+  float* y;
+  float* z;
+  float* corner;
+  float* valid;
 };
 
-// `corner` only when asked for (NeighbourCandidates::kNearCorner), else 0. Invalid for
-// non-finite or out-of-range coordinates.
-[[gnu::always_inline]] inline Location locate(const Eigen::Vector3f& p, float inv_cell_size,
-                                              bool corner) {
-  const Eigen::Vector3f q = p * inv_cell_size;
-  constexpr auto kLimit = static_cast<float>(ndt_detail::kCellLimit);
-  Location l;
+// Locates the packet of points at px, py, pz (kLanes each, aligned) into `out` at the
+// same offset.
+[[gnu::always_inline]] inline void locate(const float* px, const float* py, const float* pz,
+                                          float inv_cell_size, bool by_corner, const CellLanes& out,
+                                          std::size_t offset) {
+  const Packet inv = ei::pset1<Packet>(inv_cell_size);
+  const Packet limit = ei::pset1<Packet>(static_cast<float>(ndt_detail::kCellLimit));
+  const Packet one = ei::pset1<Packet>(1.0F);
+  const Packet qx = ei::pmul(ei::pload<Packet>(px), inv);
+  const Packet qy = ei::pmul(ei::pload<Packet>(py), inv);
+  const Packet qz = ei::pmul(ei::pload<Packet>(pz), inv);
   // Also false for NaN: every comparison with NaN is false.
-  if (!(std::abs(q.x()) < kLimit && std::abs(q.y()) < kLimit && std::abs(q.z()) < kLimit)) {
-    return l;
+  const Packet valid =
+      ei::pand(ei::pand(ei::pcmp_lt(ei::pabs(qx), limit), ei::pcmp_lt(ei::pabs(qy), limit)),
+               ei::pcmp_lt(ei::pabs(qz), limit));
+  const Packet fx = ei::pfloor(qx);
+  const Packet fy = ei::pfloor(qy);
+  const Packet fz = ei::pfloor(qz);
+  Packet corner = ei::pzero(one);
+  if (by_corner) {
+    const Packet half = ei::pset1<Packet>(0.5F);
+    // q - floor(q) is exact in float, so this is the half the point is in.
+    const auto upper = [&](const Packet& q, const Packet& f, float bit) {
+      return ei::pand(ei::pcmp_le(half, ei::psub(q, f)), ei::pset1<Packet>(bit));
+    };
+    corner = ei::padd(ei::padd(upper(qx, fx, 1.0F), upper(qy, fy, 2.0F)), upper(qz, fz, 4.0F));
   }
-  l.cell = {ndt_detail::floor_int(q.x()), ndt_detail::floor_int(q.y()),
-            ndt_detail::floor_int(q.z())};
-  if (corner) {
-    const Eigen::Vector3f frac =
-        q - Eigen::Vector3f(static_cast<float>(l.cell.x), static_cast<float>(l.cell.y),
-                            static_cast<float>(l.cell.z));
-    l.corner = (frac.x() >= 0.5F ? 1 : 0) | (frac.y() >= 0.5F ? 2 : 0) | (frac.z() >= 0.5F ? 4 : 0);
-  }
-  l.key = pack(l.cell);
-  return l;
+  ei::pstore(out.x + offset, fx);
+  ei::pstore(out.y + offset, fy);
+  ei::pstore(out.z + offset, fz);
+  ei::pstore(out.corner + offset, corner);
+  ei::pstore(out.valid + offset, ei::pand(valid, one));
+}
+
+CellIndex cell_at(const CellLanes& c, std::size_t k) {
+  return {static_cast<std::int32_t>(c.x[k]), static_cast<std::int32_t>(c.y[k]),
+          static_cast<std::int32_t>(c.z[k])};
 }
 
 }  // namespace
@@ -519,14 +514,28 @@ NdtPointScore ColourNdt::score(const Eigen::Vector3f& p, const Rgb* colour,
   if (!p.allFinite()) {
     return {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint};
   }
-  // The batch kernel with one lane used, so that a point scores bit for bit as in query().
-  const Location l = locate(p, inv_cell_size_, q.neighbours == NeighbourCandidates::kNearCorner);
-  if (!l.valid()) return {};
-  Candidates cand;
-  gather(l.cell, l.corner, q.neighbours, cand);
-  if (cand.count == 0) return {};
+  // The packet kernel with one lane active, so that a point scores bit for bit as in
+  // query().
   Batch batch;
-  batch.add(0, p, colour);
+  batch.x[0] = p.x();
+  batch.y[0] = p.y();
+  batch.z[0] = p.z();
+  alignas(sizeof(Packet)) std::array<Lanes, 5> located{};
+  const CellLanes cells{located[0].data(), located[1].data(), located[2].data(), located[3].data(),
+                        located[4].data()};
+  locate(batch.x.data(), batch.y.data(), batch.z.data(), inv_cell_size_,
+         q.neighbours == NeighbourCandidates::kNearCorner, cells, 0);
+  if (cells.valid[0] == 0.0F) return {};
+  Candidates cand;
+  gather(cell_at(cells, 0), static_cast<int>(cells.corner[0]), q.neighbours, cand);
+  if (cand.count == 0) return {};
+  batch.active[0] = 1.0F;
+  if (colour != nullptr) {
+    batch.coloured[0] = 1.0F;
+    batch.r[0] = colour->r;
+    batch.g[0] = colour->g;
+    batch.b[0] = colour->b;
+  }
   score_batch(batch, cand, q);
   return batch.result(0);
 }
@@ -535,6 +544,8 @@ void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t la
                       const NdtQueryParams& q, NdtScores& out) const {
   assert(first <= last && last <= cloud.size() && out.size() == cloud.size());
   const bool coloured = cloud.has_colour();
+  // r, g, b are only read when the model has colour (score_batch, `want`).
+  const bool with_rgb = coloured && has_colour_;
   const bool by_corner = q.neighbours == NeighbourCandidates::kNearCorner;
   const auto write = [&out](std::size_t i, const NdtPointScore& s) {
     out.spatial[i] = s.spatial;
@@ -542,63 +553,150 @@ void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t la
     out.spatial_status[i] = s.spatial_status;
     out.colour_status[i] = s.colour_status;
   };
-  // Consecutive scan points mostly share a cell (and corner), or alternate between a few
-  // (a floor at z = 0 with range noise straddles a cell border). A handful of open
-  // batches, each with the candidates of its location: candidates are gathered once per
-  // run and points scored kLanes at a time. Which batch a point joins does not change
-  // its scores (score_batch).
-  struct Slot {
-    Location location;
+  // The points go through in chunks of kChunk. A chunk's points are located a packet at
+  // a time, grouped by cell (and corner) with a counting sort, and each group is scored
+  // against its cell's candidates kLanes points at a time: a cell is looked up once per
+  // chunk, not per point, and the packets are full however the points alternate between
+  // cells (a floor at z = 0 does with range noise, and so does every wall on a cell
+  // border). The candidates of the last few cells are kept across chunks, with the
+  // neighbours score_batch looked up. Which points share a packet does not change any
+  // point's scores (score_batch).
+  constexpr std::size_t kChunk = 256;
+  constexpr std::size_t kTable = 2 * kChunk;  // open addressing, at most half full
+  constexpr std::uint16_t kFree = 0xFFFF;
+  struct Cached {
+    std::uint64_t key = ndt_detail::kEmptyKey;
+    int corner = 0;
     Candidates candidates;
-    Batch batch;
   };
-  constexpr std::size_t kSlots = 4;
-  std::array<Slot, kSlots> slots;
-  std::size_t hit = 0;
+  constexpr std::size_t kCached = 8;
+  std::array<Cached, kCached> cache;
   std::size_t victim = 0;
-  const auto flush = [&](Slot& slot) {
-    Batch& batch = slot.batch;
-    if (batch.count == 0) return;
-    if (slot.candidates.count == 0) {
-      for (int k = 0; k < batch.count; ++k) write(batch.index[static_cast<std::size_t>(k)], {});
-    } else {
-      score_batch(batch, slot.candidates, q);
-      for (int k = 0; k < batch.count; ++k) {
-        write(batch.index[static_cast<std::size_t>(k)], batch.result(k));
-      }
+  const auto candidates_of = [&](std::uint64_t key, const CellIndex& cell,
+                                 int corner) -> Candidates& {
+    for (Cached& c : cache) {
+      if (c.key == key && c.corner == corner) return c.candidates;
     }
-    batch.count = 0;
+    Cached& c = cache[victim];  // a new location replaces the oldest
+    victim = (victim + 1) % kCached;
+    c.key = key;
+    c.corner = corner;
+    gather(cell, corner, q.neighbours, c.candidates);
+    return c.candidates;
   };
-  for (std::size_t i = first; i < last; ++i) {
-    const Eigen::Vector3f& p = cloud.positions[i];
-    // locate() rejects non-finite coordinates too; which of the two it was is only asked
-    // of the rare rejected point.
-    const Location l = locate(p, inv_cell_size_, by_corner);
-    if (!l.valid()) [[unlikely]] {
-      if (p.allFinite()) {
-        write(i, {});
-      } else {
-        write(i, {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint});
-      }
-      continue;
+  // Per chunk: positions and cells in structure-of-arrays form, each point's group, and
+  // per group its key, corner, first point, size and place in `order`.
+  alignas(sizeof(Packet)) std::array<float, kChunk> px{};
+  alignas(sizeof(Packet)) std::array<float, kChunk> py{};
+  alignas(sizeof(Packet)) std::array<float, kChunk> pz{};
+  alignas(sizeof(Packet)) std::array<float, kChunk> cx{};
+  alignas(sizeof(Packet)) std::array<float, kChunk> cy{};
+  alignas(sizeof(Packet)) std::array<float, kChunk> cz{};
+  alignas(sizeof(Packet)) std::array<float, kChunk> cc{};
+  alignas(sizeof(Packet)) std::array<float, kChunk> cv{};
+  const CellLanes cells{cx.data(), cy.data(), cz.data(), cc.data(), cv.data()};
+  std::array<std::uint16_t, kChunk> group{};
+  std::array<std::uint16_t, kChunk> order{};
+  std::array<std::uint64_t, kChunk> group_key{};
+  std::array<std::uint16_t, kChunk> group_lead{};
+  std::array<std::uint16_t, kChunk> group_size{};
+  std::array<std::uint16_t, kChunk> group_end{};
+  std::array<std::uint16_t, kTable> table{};
+  Batch batch;
+  for (std::size_t base = first; base < last; base += kChunk) {
+    const std::size_t n = std::min(kChunk, last - base);
+    // Lanes past the end of the chunk repeat its last point.
+    const std::size_t padded = (n + kLaneCount - 1) / kLaneCount * kLaneCount;
+    for (std::size_t k = 0; k < padded; ++k) {
+      const Eigen::Vector3f& p = cloud.positions[base + std::min(k, n - 1)];
+      px[k] = p.x();
+      py[k] = p.y();
+      pz[k] = p.z();
     }
-    if (!l.same(slots[hit].location)) {
-      std::size_t k = 0;
-      while (k < kSlots && !l.same(slots[k].location)) ++k;
-      if (k == kSlots) {  // a new location replaces the oldest
-        k = victim;
-        victim = (victim + 1) % kSlots;
-        flush(slots[k]);
-        slots[k].location = l;
-        gather(l.cell, l.corner, q.neighbours, slots[k].candidates);
-      }
-      hit = k;
+    for (std::size_t k = 0; k < padded; k += kLaneCount) {
+      locate(px.data() + k, py.data() + k, pz.data() + k, inv_cell_size_, by_corner, cells, k);
     }
-    Slot& slot = slots[hit];
-    slot.batch.add(i, p, coloured && cloud.colour_valid[i] != 0 ? &cloud.colours[i] : nullptr);
-    if (slot.batch.count == kLanes) flush(slot);
+    // Groups: the table maps a key (and corner) to its group, for this chunk only.
+    table.fill(kFree);
+    std::size_t groups = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      if (cv[k] == 0.0F) [[unlikely]] {
+        // Which of the two it was is only asked of the rare point without a cell.
+        if (cloud.positions[base + k].allFinite()) {
+          write(base + k, {});
+        } else {
+          write(base + k, {kNaN, kNaN, ScoreStatus::kInvalidPoint, ScoreStatus::kInvalidPoint});
+        }
+        group[k] = kFree;
+        continue;
+      }
+      const std::uint64_t key = pack(cell_at(cells, k));
+      const std::uint64_t corner = static_cast<std::uint64_t>(cc[k]);
+      std::size_t slot = static_cast<std::size_t>(
+          ((key ^ (corner << 61)) * 0x9E3779B97F4A7C15ULL) >> (64 - std::countr_zero(kTable)));
+      for (;; slot = (slot + 1) % kTable) {
+        const std::uint16_t g = table[slot];
+        if (g == kFree) {
+          table[slot] = static_cast<std::uint16_t>(groups);
+          group_key[groups] = key;
+          group_lead[groups] = static_cast<std::uint16_t>(k);
+          group_size[groups] = 0;
+          group[k] = static_cast<std::uint16_t>(groups++);
+          break;
+        }
+        if (group_key[g] == key && cc[group_lead[g]] == cc[k]) {
+          group[k] = g;
+          break;
+        }
+      }
+      ++group_size[group[k]];
+    }
+    // Counting sort: each group's points together, in cloud order.
+    std::uint16_t end = 0;
+    for (std::size_t g = 0; g < groups; ++g) {
+      end = static_cast<std::uint16_t>(end + group_size[g]);
+      group_end[g] = end;
+    }
+    for (std::size_t k = n; k-- > 0;) {
+      if (group[k] != kFree) order[--group_end[group[k]]] = static_cast<std::uint16_t>(k);
+    }
+    // group_end now holds each group's start.
+    for (std::size_t g = 0; g < groups; ++g) {
+      const std::size_t lead = group_lead[g];
+      const std::size_t start = group_end[g];
+      const std::size_t stop = start + group_size[g];
+      Candidates& cand =
+          candidates_of(group_key[g], cell_at(cells, lead), static_cast<int>(cc[lead]));
+      if (cand.count == 0) {
+        for (std::size_t j = start; j < stop; ++j) write(base + order[j], {});
+        continue;
+      }
+      for (std::size_t j = start; j < stop; j += kLaneCount) {
+        const std::size_t m = std::min(kLaneCount, stop - j);
+        for (std::size_t k = 0; k < kLaneCount; ++k) {
+          // Lanes past the group's end repeat its first point, inactive.
+          const std::size_t c = k < m ? order[j + k] : order[start];
+          batch.x[k] = px[c];
+          batch.y[k] = py[c];
+          batch.z[k] = pz[c];
+          batch.active[k] = k < m ? 1.0F : 0.0F;
+          if (coloured) {
+            const std::size_t i = base + c;
+            const bool valid = cloud.colour_valid[i] != 0;
+            batch.coloured[k] = valid ? 1.0F : 0.0F;
+            if (with_rgb) {
+              const Rgb& rgb = cloud.colours[i];
+              batch.r[k] = valid ? rgb.r : 0.0F;
+              batch.g[k] = valid ? rgb.g : 0.0F;
+              batch.b[k] = valid ? rgb.b : 0.0F;
+            }
+          }
+        }
+        score_batch(batch, cand, q);
+        for (std::size_t k = 0; k < m; ++k) write(base + order[j + k], batch.result(k));
+      }
+    }
   }
-  for (Slot& slot : slots) flush(slot);
 }
 
 NdtScores ColourNdt::query(const PointCloud& cloud, const NdtQueryParams& q) const {

@@ -141,7 +141,7 @@ class ColourNdt {
     int corner = 0;
     NeighbourCandidates mode = NeighbourCandidates::kOwnCell;
   };
-  // Up to one SIMD width of query points that share their candidates (colour_ndt.cpp).
+  // One SIMD width of query points, the lanes to score marked (colour_ndt.cpp).
   struct Batch;
 
   // corner: bit k set when the point is in the upper half of its cell along axis k.
