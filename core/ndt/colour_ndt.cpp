@@ -561,7 +561,10 @@ void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t la
   // border). The candidates of the last few cells are kept across chunks, with the
   // neighbours score_batch looked up. Which points share a packet does not change any
   // point's scores (score_batch).
-  constexpr std::size_t kChunk = 256;
+  // 1024: about 60 KB of stack for the chunk's arrays; on the bench room a chunk of 256
+  // gave groups of 13 points on average and ~15% less throughput with split+colour (more
+  // partly filled packets and cell look-ups).
+  constexpr std::size_t kChunk = 1024;
   constexpr std::size_t kTable = 2 * kChunk;  // open addressing, at most half full
   constexpr std::uint16_t kFree = 0xFFFF;
   struct Cached {
