@@ -565,6 +565,7 @@ void ColourNdt::query(const PointCloud& cloud, std::size_t first, std::size_t la
   // gave groups of 13 points on average and ~15% less throughput with split+colour (more
   // partly filled packets and cell look-ups).
   constexpr std::size_t kChunk = 1024;
+  static_assert(kChunk % kLaneCount == 0 && kChunk < 0xFFFF, "whole packets, 16-bit indices");
   constexpr std::size_t kTable = 2 * kChunk;  // open addressing, at most half full
   constexpr std::uint16_t kFree = 0xFFFF;
   struct Cached {
