@@ -434,7 +434,7 @@ Telegram Lms200Driver::transact(const std::vector<std::uint8_t>& request, std::u
     const std::uint64_t damaged_before = damaged();
     for (;;) {
       while (!inbox_.empty() && !nak) {
-        InboxEvent e = std::move(inbox_.front());
+        DecoderEvent e = std::move(inbox_.front());
         inbox_.pop_front();
         if (e.kind == DecoderEvent::Kind::kNakByte) {
           ++metrics_.naks;

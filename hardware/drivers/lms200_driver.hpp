@@ -147,10 +147,6 @@ class Lms200Driver final : public LaserScanner {
   double mirror_line_rate_hz() const;
 
  private:
-  struct InboxEvent {
-    sick::DecoderEvent::Kind kind;
-    sick::Telegram telegram;
-  };
   enum class Expect { kReply, kAckOnly };
 
   // Caller side (api_mutex_ held).
@@ -198,7 +194,7 @@ class Lms200Driver final : public LaserScanner {
   double last_scan_s_ = 0.0;         ///< arrival of the last 0xB0 while streaming (clock_)
   double last_rx_s_ = 0.0;           ///< arrival of the last byte (clock_)
   std::string last_error_;
-  std::deque<InboxEvent> inbox_;
+  std::deque<sick::DecoderEvent> inbox_;
   std::deque<LaserLine> lines_;
   sick::TelegramDecoder decoder_;
   std::optional<sick::InterlaceAssembler> assembler_;
