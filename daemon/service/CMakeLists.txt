@@ -3,7 +3,7 @@
 pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 find_package(yaml-cpp REQUIRED)
 add_library(patrol_service app.cpp config.cpp job_pool.cpp logging.cpp operations.cpp
-  pipeline.cpp sim_hardware.cpp device_hardware.cpp systemd_notify.cpp)
+  model_cloud_cache.cpp pipeline.cpp sim_hardware.cpp device_hardware.cpp systemd_notify.cpp)
 target_include_directories(patrol_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(patrol_service PRIVATE PATROL_VERSION="${PROJECT_VERSION}"
   PATROL_INSTALLED_WEB_ROOT="${CMAKE_INSTALL_FULL_DATADIR}/patrold/web"

@@ -151,6 +151,10 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, Hardware* hardware, Pip
                     "Device faults (hardware.fault events), by device");
   metrics_.describe("patrol_hardware_device_up", T::kGauge,
                     "1 while a device works, 0 while it is unavailable, by device");
+  metrics_.describe("patrol_model_cloud_requests_total", T::kCounter,
+                    "Model clouds asked for (GET /models/{id}/cloud), by cache=hit|miss");
+  metrics_.describe("patrol_model_cloud_cache_bytes", T::kGauge,
+                    "PLY bytes of the decimated model clouds kept for the 3D view");
   if (hardware_ != nullptr && hardware_->tracks_health()) {
     for (const auto& d : hardware_->devices()) {
       metrics_.set("patrol_hardware_device_up", {{"device", d["name"].get<std::string>()}},
@@ -311,6 +315,7 @@ bool Pipeline::delete_model(std::int64_t id, const api::Principal& by) {
     }
     runtimes_.erase(id);
   }
+  forget_clouds(id);
   models.remove(id);
   storage::AuditLog(db_).append(
       {0, now_(), by.name, "model.deleted", "model/" + std::to_string(id), {{"name", m->name}}});
@@ -487,6 +492,7 @@ nlohmann::json Pipeline::build(std::int64_t model_id, JobContext& ctx, double fr
       std::lock_guard lock(mutex_);
       runtimes_.erase(model_id);  // a rebuilt model is loaded afresh
     }
+    forget_clouds(model_id);  // they were made from the previous build
     const TourDrift drift = tour_drift(model.info());
     nlohmann::json result = {{"model_id", model_id},
                              {"reference_scans", model.size()},
@@ -603,6 +609,13 @@ std::optional<std::string> Pipeline::model_cloud_ply(std::int64_t model_id,
                         ": it has a cloud once it is built");
   }
   const auto rt = runtime(model_id);
+  // Keyed by this load of the model: a cloud of an earlier build is never found for it.
+  const ModelCloudKey key{model_id, rt->load, voxel_m.value_or(0.0), max_points.value_or(0)};
+  if (const auto kept = clouds_.find(key)) {
+    metrics_.increment("patrol_model_cloud_requests_total", {{"cache", "hit"}});
+    return *kept;
+  }
+  metrics_.increment("patrol_model_cloud_requests_total", {{"cache", "miss"}});
   PointCloud all;
   for (std::size_t k = 0; k < rt->model->size(); ++k) {
     PointCloud part = transformed(rt->model->scans()[k].points, rt->model->info(k).T_model_robot);
@@ -610,7 +623,10 @@ std::optional<std::string> Pipeline::model_cloud_ply(std::int64_t model_id,
   }
   if (voxel_m) all = voxel_downsample(all, *voxel_m);
   if (max_points && all.size() > *max_points) all = evenly_subsampled(all, *max_points);
-  return ply_bytes(all);
+  auto ply = std::make_shared<const std::string>(ply_bytes(all));
+  clouds_.insert(key, ply);
+  metrics_.set("patrol_model_cloud_cache_bytes", {}, static_cast<double>(clouds_.stats().bytes));
+  return *ply;
 }
 
 std::optional<nlohmann::json> Pipeline::model_ndt(std::int64_t model_id,
@@ -644,11 +660,17 @@ std::optional<nlohmann::json> Pipeline::model_ndt(std::int64_t model_id,
                         {"tiles_read", region.tiles_read}};
 }
 
+void Pipeline::forget_clouds(std::int64_t model_id) {
+  clouds_.invalidate(model_id);
+  metrics_.set("patrol_model_cloud_cache_bytes", {}, static_cast<double>(clouds_.stats().bytes));
+}
+
 std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
   std::lock_guard lock(mutex_);
   if (const auto it = runtimes_.find(model_id); it != runtimes_.end()) return it->second;
   storage::ModelRepository models(db_);
   auto rt = std::make_shared<Runtime>();
+  rt->load = ++loads_;
   const auto t0 = Clock::now();
   rt->model = std::make_shared<const ReferenceModel>(models.load_model(model_id));
   if (const auto bytes = models.load_visibility(model_id)) {

@@ -22,6 +22,7 @@
 #include "daemon/service/config.hpp"
 #include "daemon/service/hardware.hpp"
 #include "daemon/service/job_pool.hpp"
+#include "daemon/service/model_cloud_cache.hpp"
 #include "daemon/service/sim_hardware.hpp"
 #include "storage/database.hpp"
 
@@ -88,6 +89,7 @@ class Pipeline : public api::PipelineService {
  private:
   /// A ready model as detection uses it, loaded once and shared by the jobs.
   struct Runtime {
+    std::uint64_t load = 0;  ///< which load of a model this is (ModelCloudKey::model_load)
     std::shared_ptr<const ReferenceModel> model;
     std::unique_ptr<VisibilityMap> visibility;
     /// The reference returns, for the detector's pass confirmation (with visibility).
@@ -108,6 +110,8 @@ class Pipeline : public api::PipelineService {
   Hardware& hardware_for_acquisition();
   void on_health(const HardwareHealthEvent& e);
   std::shared_ptr<Runtime> runtime(std::int64_t model_id);
+  /// Drops the model's cached clouds (ModelCloudCache::invalidate): rebuilt or deleted.
+  void forget_clouds(std::int64_t model_id);
   std::vector<std::optional<std::int64_t>> recorded_scans(std::int64_t model_id);
 
   /// One stop on the hardware thread, progress from..to; a DeviceError marks the device
@@ -136,6 +140,8 @@ class Pipeline : public api::PipelineService {
 
   std::mutex mutex_;
   std::map<std::int64_t, std::shared_ptr<Runtime>> runtimes_;
+  std::uint64_t loads_ = 0;  ///< models loaded into runtimes_ so far
+  ModelCloudCache clouds_;
   std::map<std::int64_t, PatrolMemory> patrols_;
   std::optional<std::int64_t> current_patrol_;
   std::map<std::string, std::string> unavailable_;  ///< device -> its last error

@@ -5,3 +5,4 @@ target_compile_options(test_webhook_dispatcher PRIVATE -Wno-mismatched-new-delet
 patrol_unit_test(test_daemon_config service/config_test.cpp LIBS patrol_service)
 patrol_unit_test(test_job_pool service/job_pool_test.cpp LIBS patrol_service)
 patrol_unit_test(test_sim_hardware service/sim_hardware_test.cpp LIBS patrol_service)
+patrol_unit_test(test_model_cloud_cache service/model_cloud_cache_test.cpp LIBS patrol_service)
