@@ -3,7 +3,7 @@
 # on a free loopback port with a temporary state directory, serving the staged dashboard.
 # Skipped (exit 77) when Chromium or the staged dashboard is missing, with a message saying so.
 add_executable(browser_fixture fixture.cpp)
-target_link_libraries(browser_fixture PRIVATE patrol_storage patrol_core patrol_warnings)
+target_link_libraries(browser_fixture PRIVATE patrol_storage patrol_sim patrol_core patrol_warnings)
 target_compile_options(browser_fixture PRIVATE -Wno-mismatched-new-delete)
 
 find_program(PATROL_NODE node)

@@ -11,25 +11,37 @@
 //                                                     about z and TILT about its x, and its
 //                                                     alarm; prints {"alarm", "region",
 //                                                     "detection", "patrol"}
+//   browser_fixture score-alarms SCENE VARIANT < {"T_world_model": pose, "alarms": [...]}
+//                                                     the alarms (GET /api/v1/alarms items)
+//                                                     against the scene's ground truth
+//                                                     (tests/support/alarm_truth.hpp);
+//                                                     prints {"alarms": [{id, kind, world,
+//                                                     changes}], "changes", "found",
+//                                                     "false_alarms"}
 #include <Eigen/Geometry>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iostream>
 #include <numbers>
 #include <random>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "../support/alarm_truth.hpp"
 #include "core/cloud/transform.hpp"
 #include "core/detection/report.hpp"
 #include "core/model/reference_model.hpp"
 #include "core/ndt/colour_ndt.hpp"
 #include "core/visibility/visibility_map.hpp"
+#include "hardware/sim/scene.hpp"
 #include "storage/alarm_repository.hpp"
 #include "storage/database.hpp"
 #include "storage/detection_repository.hpp"
+#include "storage/evidence_json.hpp"
 #include "storage/model_repository.hpp"
 
 namespace {
@@ -205,11 +217,37 @@ int region_alarm(Database& db, std::int64_t model_id, double x, double y, double
   return 0;
 }
 
+int score_alarms(const char* scene_file, const char* variant) {
+  const nlohmann::json in = nlohmann::json::parse(std::cin);
+  const auto T_world_model = patrol::storage::pose_from_json(in.at("T_world_model"));
+  if (!T_world_model) throw std::runtime_error("T_world_model is not a pose");
+  const auto changes =
+      patrol::sim::ground_truth_changes(patrol::sim::load_scene(scene_file), variant);
+  nlohmann::json out = {{"alarms", nlohmann::json::array()}, {"false_alarms", 0}};
+  std::set<std::string> all;
+  std::set<std::string> found;
+  for (const auto& c : changes) all.insert(c.id);
+  for (const auto& a :
+       patrol::testing::alarms_at_changes(in.at("alarms"), *T_world_model, changes)) {
+    out["alarms"].push_back({{"id", a.id},
+                             {"kind", a.kind},
+                             {"world", {a.world.x(), a.world.y(), a.world.z()}},
+                             {"changes", a.changes}});
+    found.insert(a.changes.begin(), a.changes.end());
+    if (a.changes.empty()) out["false_alarms"] = out["false_alarms"].get<int>() + 1;
+  }
+  out["changes"] = all;
+  out["found"] = found;
+  std::printf("%s\n", out.dump().c_str());
+  return 0;
+}
+
 int usage() {
   std::fprintf(stderr,
                "usage: browser_fixture raise-alarm DB X [KIND]\n"
                "       browser_fixture model DB NAME POINTS\n"
-               "       browser_fixture region-alarm DB MODEL X Y YAW_DEG TILT_DEG\n");
+               "       browser_fixture region-alarm DB MODEL X Y YAW_DEG TILT_DEG\n"
+               "       browser_fixture score-alarms SCENE VARIANT < JSON\n");
   return 2;
 }
 
@@ -219,6 +257,7 @@ int main(int argc, char** argv) {
   if (argc < 3) return usage();
   const std::string command = argv[1];
   try {
+    if (command == "score-alarms" && argc == 4) return score_alarms(argv[2], argv[3]);
     Database db(argv[2]);
     if (command == "raise-alarm" && argc >= 4) {
       return raise_alarm(db, std::strtod(argv[3], nullptr), argc > 4 ? argv[4] : "appeared");

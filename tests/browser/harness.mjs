@@ -114,6 +114,13 @@ export class Daemon {
     return JSON.parse(execFileSync(env.fixture, ['model', this.database, name, String(points)], { encoding: 'utf8' }));
   }
 
+  /** Alarms (GET /api/v1/alarms items) against the simulated scene's ground truth, the
+   *  model frame taken to the world by `T_world_model` (browser_fixture score-alarms). */
+  scoreAlarms(scene, variant, T_world_model, alarms) {
+    return JSON.parse(execFileSync(env.fixture, ['score-alarms', scene, variant],
+      { encoding: 'utf8', input: JSON.stringify({ T_world_model, alarms }) }));
+  }
+
   /** A patrol's region with an oriented box turned by yaw about z and tilt about x, and its alarm. */
   regionAlarm(model, x, y, yawDeg, tiltDeg) {
     return JSON.parse(execFileSync(env.fixture, ['region-alarm', this.database, String(model), String(x), String(y),

@@ -14,10 +14,11 @@ import path from 'node:path';
 import { Daemon, launch, openPage, requireEnvironment, saveArtifact, tempDir, unexpected } from './harness.mjs';
 
 const chromium = requireEnvironment();
-const CONFIG = `hardware: {mode: sim, sim: {scene: "${process.env.PATROL_SOURCE_DIR}/hardware/sim/scenes/paper_lab.json"}}
+const SCENE_FILE = `${process.env.PATROL_SOURCE_DIR}/hardware/sim/scenes/paper_lab.json`;
+const CONFIG = `hardware: {mode: sim, sim: {scene: "${SCENE_FILE}"}}
 jobs: {workers: 1, queue: 8, shutdown_grace_ms: 2000}`;
 const REFUSED = ['status of 401', 'status of 403', 'status of 404'];
-const SCENE = JSON.parse(fs.readFileSync(`${process.env.PATROL_SOURCE_DIR}/hardware/sim/scenes/paper_lab.json`, 'utf8'));
+const SCENE = JSON.parse(fs.readFileSync(SCENE_FILE, 'utf8'));
 const FULL = process.env.PATROL_FULL_TOUR === '1';
 const STOPS = 5;
 const TOUR_TIMEOUT_MS = FULL ? 1500000 : 600000;
@@ -54,9 +55,17 @@ async function waitForText(page, selector, pattern, timeout = 8000) {
     [selector, pattern.source], { timeout });
 }
 
-/** Waits for a job (default: the last one the dashboard queued) to succeed, from the job log. */
-async function waitForJob(page, timeout, jobId) {
-  const id = jobId ?? await page.evaluate(() => window.patrolDashboard.control.jobs[0]?.id);
+/** Clicks a control button that queues a job and returns the job's id, as the dashboard
+ *  announces it ("...: job #N queued"): the job list alone would still show the previous job
+ *  until the POST's answer arrives. */
+async function clickForJob(page, selector) {
+  await page.click(selector);
+  await waitForText(page, '#control-message', /job #\d+ queued/, 20000);
+  return Number(/job #(\d+) queued/.exec(await page.textContent('#control-message'))[1]);
+}
+
+/** Waits for the job `id` to succeed, from the dashboard's job log. */
+async function waitForJob(page, timeout, id) {
   assert.ok(id, 'a job was queued');
   await page.waitForFunction((j) => {
     const li = document.querySelector(`#job-log li[data-job-id="${j}"]`);
@@ -66,7 +75,7 @@ async function waitForJob(page, timeout, jobId) {
   assert.equal(state, 'succeeded', await page.textContent(`#job-log li[data-job-id="${id}"]`));
 }
 
-test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TOUR_TIMEOUT_MS + 60000 }, async () => {
+test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: 2 * TOUR_TIMEOUT_MS + 60000 }, async () => {
   const t0 = Date.now();
   const { page, context, errors, loadMs } = await openPage(browser, `${daemon.url}/ui/index.html`, { token: operator });
   console.log(`page load: ${loadMs} ms`);
@@ -78,16 +87,17 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TO
   await page.click('#teach-create');
   await waitForText(page, '#control-message', /model #\d+ .* created/);
   const modelId = Number(await page.inputValue('#teach-model'));
+  let teachJob;
   if (FULL) {
-    await page.click('#teach-route');
-    await waitForJob(page, TOUR_TIMEOUT_MS);
+    teachJob = await clickForJob(page, '#teach-route');
   } else {
     const job = await daemon.api('POST', `/api/v1/models/${modelId}/run`, operator, { poses: poses('reference') });
     assert.equal(job.status, 202, job.text);
+    teachJob = job.json.job_id;
     // A job started elsewhere shows in the status bar and the job log all the same.
     await waitForText(page, '#st-job-label', /model\.teach/, 20000);
-    await waitForJob(page, TOUR_TIMEOUT_MS, job.json.job_id);
   }
+  await waitForJob(page, TOUR_TIMEOUT_MS, teachJob);
   const teachS = (Date.now() - t0) / 1000;
 
   // Patrol in the changed world; alarms arrive over the websocket while we watch.
@@ -98,8 +108,7 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TO
   await page.click('#patrol-start');
   await waitForText(page, '#control-message', /patrol #\d+ started/);
   if (FULL) {
-    await page.click('#patrol-run');
-    await waitForJob(page, TOUR_TIMEOUT_MS);
+    await waitForJob(page, TOUR_TIMEOUT_MS, await clickForJob(page, '#patrol-run'));
   } else {
     const patrolId = await page.evaluate(() => window.patrolDashboard.control.patrolId);
     const job = await daemon.api('POST', `/api/v1/patrols/${patrolId}/run`, operator, { poses: poses('patrol'), finish: true });
@@ -111,6 +120,22 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: TO
   await page.waitForSelector('#alarm-list li.fresh', { timeout: 10000 });
   const raised = await page.locator('#alarm-list li').count();
   console.log(`teach ${teachS.toFixed(1)} s, patrol ${patrolS.toFixed(1)} s, ${raised} alarms live`);
+  // The alarms against the scene's ground truth (the integration test's box test).
+  const listed = await daemon.api('GET', '/api/v1/alarms?limit=500', operator);
+  const taught = await daemon.api('GET', `/api/v1/jobs/${teachJob}`, operator);
+  const score = daemon.scoreAlarms(SCENE_FILE, 'changed', taught.json.result.T_world_model, listed.json.items);
+  const kinds = {};
+  for (const a of score.alarms) {
+    kinds[a.kind] = (kinds[a.kind] ?? 0) + 1;
+    console.log(`alarm ${a.id}: ${a.kind} at (${a.world.map((v) => v.toFixed(2)).join(', ')}) world, ` +
+      `${a.changes.length ? `change ${a.changes.join(' ')}` : 'at NO change'}`);
+  }
+  console.log(`alarms by kind: ${JSON.stringify(kinds)}; changes found: ${score.found.join(' ')} ` +
+    `(${score.found.length} of ${score.changes.length}); alarms at no change: ${score.false_alarms}`);
+  assert.equal(score.alarms.length, raised, 'the dashboard lists every alarm raised');
+  // The whole patrol sees every change; its first five stops see the south side (B, C, b).
+  if (FULL) assert.deepEqual(score.found, score.changes, 'every change of the scene raised an alarm');
+  else assert.ok(score.found.length >= 1, 'the south side holds changes B, C and b');
   assert.ok(raised >= 1);
 
   // Open the first alarm: both crops load.

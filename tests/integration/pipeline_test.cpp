@@ -21,6 +21,7 @@
 #include <numbers>
 #include <set>
 
+#include "../support/alarm_truth.hpp"
 #include "../support/webhook_receiver.hpp"
 #include "daemon/webhooks/signature.hpp"
 #include "daemon_process.hpp"
@@ -149,31 +150,17 @@ TEST(PipelineIntegration, TeachAndPatrolRaiseAlarmsForTheScenesChanges) {
       reg / n, detect / std::max<double>(1.0, static_cast<double>(localised)));
   EXPECT_EQ(localised, static_cast<std::size_t>(n)) << "every patrol stop should localise";
 
-  // The alarms against the ground truth (world frame): an alarm matches a change when it
-  // lies in one of the change's regions grown by the 0.1 m clustering cell plus 0.15 m of
-  // registration and model drift (the model's first-to-last drift is a few centimetres).
-  const double margin_m = 0.25;
+  // The alarms against the ground truth (world frame, tests/support/alarm_truth.hpp).
   const auto alarms = daemon.call(verb::get, "/api/v1/alarms?state=open&limit=500").json()["items"];
   const auto changes = sim::ground_truth_changes(scene, "changed");
   std::set<std::string> found;
   std::vector<std::int64_t> unmatched;
-  for (const auto& a : alarms) {
-    const Eigen::Vector3d c_model(a["centroid"][0].get<double>(), a["centroid"][1].get<double>(),
-                                  a["centroid"][2].get<double>());
-    const Eigen::Vector3d c = T_world_model * c_model;
-    bool matched = false;
-    for (const auto& change : changes) {
-      for (const auto& r : change.regions) {
-        if (r.box.contains(c, margin_m)) {
-          found.insert(change.id);
-          matched = true;
-        }
-      }
-    }
-    if (!matched) unmatched.push_back(a["id"]);
-    std::printf("alarm %lld: %s at (%.2f, %.2f, %.2f) world, %s\n", a["id"].get<long long>(),
-                a["kind"].get<std::string>().c_str(), c.x(), c.y(), c.z(),
-                matched ? "matches a change" : "matches NO change");
+  for (const AlarmAtChange& a : alarms_at_changes(alarms, T_world_model, changes)) {
+    found.insert(a.changes.begin(), a.changes.end());
+    if (a.changes.empty()) unmatched.push_back(a.id);
+    std::printf("alarm %lld: %s at (%.2f, %.2f, %.2f) world, %s\n", static_cast<long long>(a.id),
+                a.kind.c_str(), a.world.x(), a.world.y(), a.world.z(),
+                a.changes.empty() ? "matches NO change" : "matches a change");
   }
   std::string found_text;
   for (const auto& id : found) found_text += id + " ";
@@ -296,8 +283,9 @@ TEST(PipelineIntegration, AFailingDeviceRaisesHardwareFaultAndRecovers) {
 
 /// A model of one reference scan at `at`, built, and a patrol started against it; the
 /// patrol's stop URL (POST it to detect a stop), or "" with a test failure.
-std::string one_stop_patrol(const DaemonProcess& daemon, const std::string& name,
-                            const std::string& at) {
+/// A model of one reference scan taken `at`, built; its id ("" on failure).
+std::string one_stop_model(const DaemonProcess& daemon, const std::string& name,
+                           const std::string& at) {
   const auto model = daemon.call(verb::post, "/api/v1/models", "", R"({"name": ")" + name + "\"}");
   EXPECT_EQ(model.status, 201) << model.body;
   if (model.status != 201) return "";
@@ -308,6 +296,13 @@ std::string one_stop_patrol(const DaemonProcess& daemon, const std::string& name
   EXPECT_EQ(scan["state"], "succeeded") << scan.dump() << daemon.log();
   const auto built = wait_job(daemon, daemon.call(verb::post, m + "/build").json()["job_id"], 900);
   EXPECT_EQ(built["state"], "succeeded") << built.dump() << daemon.log();
+  return built["state"] == "succeeded" ? id : "";
+}
+
+std::string one_stop_patrol(const DaemonProcess& daemon, const std::string& name,
+                            const std::string& at) {
+  const std::string id = one_stop_model(daemon, name, at);
+  if (id.empty()) return "";
   const auto patrol = daemon.call(verb::post, "/api/v1/patrols", "", R"({"model_id": )" + id + "}");
   EXPECT_EQ(patrol.status, 201) << patrol.body;
   if (patrol.status != 201) return "";
@@ -378,6 +373,61 @@ TEST(PipelineIntegration, WithoutTheCameraAPatrolStopIsSpatialOnlyAndSaysSo) {
   }
   EXPECT_EQ(events, (std::vector<std::string>{"hardware.fault:sim camera",
                                               "hardware.recovered:sim camera"}));
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+/// The value of one series of /metrics (`name{labels}` as rendered), 0 when absent.
+double metric(const DaemonProcess& daemon, const std::string& series) {
+  const std::string text = daemon.call(verb::get, "/metrics").body;
+  const std::string line_start = "\n" + series + " ";
+  const auto at = ("\n" + text).find(line_start);
+  if (at == std::string::npos) return 0.0;
+  return std::stod(text.substr(at + series.size() + 1));
+}
+
+TEST(PipelineIntegration, TheModelCloudIsServedFromTheCacheUntilTheModelIsRebuilt) {
+  // One sweep and three images keep the model (and its two builds) to seconds.
+  TempDir state;
+  DaemonProcess daemon(state, "hardware: {mode: sim, sim: {scene: " + kScene +
+                                  "}, acquisition: {sweep_pans_deg: [0], "
+                                  "image_pans_deg: [-30, 0, 30]}}\n");
+  daemon.start();
+  const std::string at = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
+  const std::string id = one_stop_model(daemon, "cached", at);
+  ASSERT_FALSE(id.empty());
+  const std::string m = "/api/v1/models/" + id;
+  const std::string cloud = m + "/cloud?voxel_m=0.04&max_points=300000";
+  const std::string hits = R"(patrol_model_cloud_requests_total{cache="hit"})";
+  const std::string misses = R"(patrol_model_cloud_requests_total{cache="miss"})";
+
+  const auto first = daemon.call(verb::get, cloud);
+  ASSERT_EQ(first.status, 200) << first.body;
+  EXPECT_EQ(metric(daemon, misses), 1.0);
+  const auto second = daemon.call(verb::get, cloud);
+  ASSERT_EQ(second.status, 200);
+  EXPECT_EQ(metric(daemon, hits), 1.0);  // served from the cache, not filtered again
+  EXPECT_EQ(metric(daemon, misses), 1.0);
+  EXPECT_EQ(second.body, first.body);
+  EXPECT_EQ(metric(daemon, "patrol_model_cloud_cache_bytes"),
+            static_cast<double>(first.body.size()));
+  // Another voxel size is another cloud.
+  ASSERT_EQ(daemon.call(verb::get, m + "/cloud?voxel_m=0.1").status, 200);
+  EXPECT_EQ(metric(daemon, misses), 2.0);
+
+  // Rebuilt: the cloud is made again from the new build, not served from the old one.
+  const auto rebuilt =
+      wait_job(daemon, daemon.call(verb::post, m + "/build").json()["job_id"], 900);
+  ASSERT_EQ(rebuilt["state"], "succeeded") << rebuilt.dump() << daemon.log();
+  EXPECT_EQ(metric(daemon, "patrol_model_cloud_cache_bytes"), 0.0);
+  const auto after = daemon.call(verb::get, cloud);
+  ASSERT_EQ(after.status, 200);
+  EXPECT_EQ(metric(daemon, misses), 3.0);
+  EXPECT_EQ(metric(daemon, hits), 1.0);
+
+  // Deleted: nothing of it is kept, and it has no cloud.
+  ASSERT_EQ(daemon.call(verb::delete_, m).status, 204);
+  EXPECT_EQ(metric(daemon, "patrol_model_cloud_cache_bytes"), 0.0);
+  EXPECT_EQ(daemon.call(verb::get, cloud).status, 404);
   EXPECT_EQ(daemon.terminate(), 0);
 }
 
