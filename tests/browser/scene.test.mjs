@@ -185,7 +185,7 @@ test('the NDT Gaussians of a box: numbers from the API, ellipsoids in the 3D vie
   await context.close();
 });
 
-// About 35 s on 2 shared cores (6 s to make the model, 4-6 s per cloud request): not in
+// About 30 s on 2 shared cores (6 s to make the model, 4-6 s for the first cloud request): not in
 // the suite's time, so behind PATROL_BIG_MODEL=1.
 const BIG = process.env.PATROL_BIG_MODEL === '1';
 test('a 2-million-point model: the server decimates, the 3D view loads it in bounded time',
@@ -206,11 +206,13 @@ test('a 2-million-point model: the server decimates, the 3D view loads it in bou
   }
   const capped = await fetch(`${daemon.url}/api/v1/models/${big.model}/cloud?max_points=1000`, { headers: { Authorization: `Bearer ${operator}` } });
   assert.match(Buffer.from(await capped.arrayBuffer()).subarray(0, 200).toString('latin1'), /element vertex 1000\n/);
-  console.log(`cloud request: ${times[0]} ms first (loads the model), ${times[1]} ms again; ${(bytes / 1e6).toFixed(1)} MB`);
+  console.log(`cloud request: ${times[0]} ms first (loads the model, decimates), ${times[1]} ms again ` +
+    `(from the daemon's cache); ${(bytes / 1e6).toFixed(1)} MB`);
   // Generous bounds for 2 shared cores under load, yet real: the whole model as PLY would
-  // be 2e6 x 15 bytes = 30 MB, the decimated one is under 300 000 points.
+  // be 2e6 x 15 bytes = 30 MB, the decimated one is under 300 000 points; the second is
+  // sent from the cache (a few MB over loopback), not decimated again (4-6 s).
   assert.ok(bytes < 300000 * 15 + 1000, `${bytes} bytes`);
-  assert.ok(times[1] < 15000, `cloud request took ${times[1]} ms`);
+  assert.ok(times[1] < 2000, `the cached cloud request took ${times[1]} ms`);
 
   const { page, context, errors } = await openPage(browser, ui(), { token: operator });
   const t0 = Date.now();

@@ -3,7 +3,11 @@
 // the first open alarm with its evidence, and the 3D view of it with its region's NDT
 // ellipsoids. Not a test.
 //   PATROLD=... PATROLCTL=... PATROL_WEB_DIR=... PATROL_NPM_DIR=... node screenshots.mjs STATE_DIR OUT_DIR [ALARM_ID]
-// (default: the first alarm in the list, the newest).
+// (default: the first alarm in the list, the newest). With pngquant installed (Debian's
+// package) the PNGs are quantised to a palette, a third of their size or less, as docs/images
+// keeps them.
+import { execFileSync } from 'node:child_process';
+import fs from 'node:fs';
 import path from 'node:path';
 import { Daemon, launch, openPage, requireEnvironment } from './harness.mjs';
 
@@ -32,4 +36,16 @@ try {
 } finally {
   await b.close();
   await d.stop();
+}
+if (fs.existsSync('/usr/bin/pngquant')) {
+  for (const name of ['dashboard-alarm.png', 'dashboard-3d.png']) {
+    const file = path.join(outDir, name);
+    try {
+      execFileSync('/usr/bin/pngquant', ['--force', '--skip-if-larger', '--strip', '--quality', '60-90', '--output', file, file]);
+    } catch (err) {
+      // 98: not smaller, 99: not within the quality; the original is kept either way.
+      if (![98, 99].includes(err.status)) throw err;
+    }
+    console.log(`${name}: ${fs.statSync(file).size} bytes`);
+  }
 }

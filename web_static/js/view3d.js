@@ -16,6 +16,7 @@ export class View3D {
     this.onPick = onPick;
     this.colouring = 'spatial';
     this.cut = true;
+    this.poses = [];  // as setPoses was given them, for framing a region from the robot's side
     this.regions = [];
     this.pickables = [];
     this.frameTimes = [];
@@ -215,6 +216,7 @@ export class View3D {
    */
   setPoses(poses) {
     View3D.clear(this.groups.poses);
+    this.poses = poses;
     for (const p of poses) {
       const dir = new THREE.Vector3(Math.cos(p.yaw || 0), Math.sin(p.yaw || 0), 0);
       const reference = p.kind !== 'patrol';
@@ -275,8 +277,12 @@ export class View3D {
     this.requestRender();
   }
 
-  /** Puts the camera where it sees `center` from above and behind; default: the model. */
-  frame(center, radius) {
+  /**
+   * Puts the camera where it sees `center` from above, `radius` away; default: the model.
+   * From `from` ([x, y], a place the robot stood) when given, so the camera is on the side
+   * the robot saw it from, in the room, not behind the wall the region stands at.
+   */
+  frame(center, radius, from) {
     let c = center;
     let r = radius;
     if (!c) {
@@ -284,18 +290,51 @@ export class View3D {
       c = b.getCenter(new THREE.Vector3()).toArray();
       r = b.getSize(new THREE.Vector3()).length() / 2;
     }
+    // Default: from -x -y, 1.08 r across and 0.9 r up (1.4 r away).
+    let dx = -0.6 * r;
+    let dy = -0.9 * r;
+    let up = 0.9 * r;
+    if (from) {
+      const ex = from[0] - c[0];
+      const ey = from[1] - c[1];
+      const d = Math.hypot(ex, ey);
+      if (d > 1e-3) {
+        // No farther across than the robot stood: beyond it may be the other side of a wall.
+        const across = Math.min(Math.hypot(dx, dy), d);
+        dx = (ex / d) * across;
+        dy = (ey / d) * across;
+        up = Math.sqrt(Math.hypot(-0.6 * r, -0.9 * r, 0.9 * r) ** 2 - across * across);  // as far, steeper
+      }
+    }
     this.controls.target.set(...c);
-    this.camera.position.set(c[0] - r * 0.6, c[1] - r * 0.9, c[2] + r * 0.9);
+    this.camera.position.set(c[0] + dx, c[1] + dy, c[2] + up);
     this.controls.update();
     this.requestRender();
   }
 
-  /** Frames one region, selects it (its NDT ellipsoids are the ones shown) and returns it. */
+  /** The drawn robot pose nearest to `p` in the floor plane, as [x, y]; null without poses. */
+  nearestPose(p) {
+    let best = null;
+    let bestD = Infinity;
+    for (const q of this.poses) {
+      const d = Math.hypot(q.x - p[0], q.y - p[1]);
+      if (d < bestD) {
+        bestD = d;
+        best = [q.x, q.y];
+      }
+    }
+    return best;
+  }
+
+  /**
+   * Frames one region from the nearest robot pose's side, selects it (its NDT ellipsoids
+   * are the ones shown) and returns it.
+   */
   focus(key) {
     const r = this.regions.find((x) => x.key === key);
     if (r) {
       this.selectedKey = key;
-      this.frame(r.center, Math.max(1.5, Math.max(...r.size) * 3));
+      this.frame(r.center, Math.max(1.5, Math.max(...r.size) * 3), this.nearestPose(r.center));
     }
     return r;
   }
