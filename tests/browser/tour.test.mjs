@@ -133,9 +133,10 @@ test('teach, patrol, alarms live, evidence, acknowledge, 3D view', { timeout: 2 
   console.log(`alarms by kind: ${JSON.stringify(kinds)}; changes found: ${score.found.join(' ')} ` +
     `(${score.found.length} of ${score.changes.length}); alarms at no change: ${score.false_alarms}`);
   assert.equal(score.alarms.length, raised, 'the dashboard lists every alarm raised');
-  // The whole patrol sees every change; its first five stops see the south side (B, C, b).
+  // The whole patrol sees every change; its first five stops (against a model of five
+  // reference stops) at least one of those near them (B, C, b; they see more, across the lab).
   if (FULL) assert.deepEqual(score.found, score.changes, 'every change of the scene raised an alarm');
-  else assert.ok(score.found.length >= 1, 'the south side holds changes B, C and b');
+  else assert.ok(score.found.length >= 1, 'the first five stops raised an alarm at a change');
   assert.ok(raised >= 1);
 
   // Open the first alarm: both crops load.
