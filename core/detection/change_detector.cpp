@@ -61,6 +61,9 @@ void validate(const DetectionParams& p) {
   }
   if (!(p.crop_margin >= 0.0) || p.min_crop_px < 1) fail("crop_margin or min_crop_px");
   if (!(p.pass_interior_margin_m <= 1.0)) fail("pass_interior_margin_m above 1 m");
+  if (!(p.vanished_max_share >= 0.0 && p.vanished_max_share < 1.0)) {
+    fail("vanished_max_share outside [0, 1)");
+  }
   if (!(p.white_balance_max_factor >= 1.0)) fail("white_balance_max_factor below 1");
   if (!(p.white_balance_min_channel >= 0.0 && p.white_balance_min_channel < 255.0)) {
     fail("white_balance_min_channel outside 0..255");
@@ -91,6 +94,15 @@ ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visi
     // half-width of a uniform patch with the variance beyond the noise floor, widened
     // so any in-plane orientation of the patch is covered.
     f.half_width = (6.0 * (lambda.array() - floor).max(0.0)).sqrt().matrix().cast<float>();
+    if (g.has_colour()) {
+      const double margin = query_.support_tolerance * model.params().spatial_noise_sigma;
+      const Eigen::Array3d extent = 2.0 * (f.half_width.cast<double>().array() + margin);
+      f.log_density = static_cast<float>(std::log(static_cast<double>(g.colour_point_count)) -
+                                         std::log(extent.prod()));
+      const Eigen::Matrix3d c = g.colour_covariance.cast<double>();
+      f.colour_inv = c.inverse().cast<float>();
+      f.colour_log_norm = static_cast<float>(-0.5 * std::log(std::max(c.determinant(), 1e-12)));
+    }
     frames_.push_back(f);
   }
 }
@@ -441,6 +453,115 @@ void ChangeDetector::find_disappeared(ScanDetection& d) const {
   }
 }
 
+template <typename F>
+void ChangeDetector::for_colour_candidates(const Eigen::Vector3f& p, F&& f) const {
+  const std::optional<CellIndex> c = model_.cell_of(p);
+  if (!c) return;
+  const auto margin =
+      static_cast<float>(query_.support_tolerance * model_.params().spatial_noise_sigma);
+  const NdtGaussian* first = model_.gaussians().data();
+  for (int dx = -1; dx <= 1; ++dx) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dz = -1; dz <= 1; ++dz) {
+        for (const NdtGaussian& g : model_.gaussians_in({c->x + dx, c->y + dy, c->z + dz})) {
+          if (!g.has_colour()) continue;
+          const auto k = static_cast<std::uint32_t>(&g - first);
+          const Frame& fr = frames_[k];
+          const Eigen::Vector3f y = fr.axes * (p - fr.mean);
+          if (((y.cwiseAbs() - fr.half_width).array() > margin).any()) continue;
+          f(k, g, fr);
+        }
+      }
+    }
+  }
+}
+
+void ChangeDetector::label_vanished_colours(ScanDetection& d, const PointCloud& normalised) const {
+  if (!params_.vanished_colours || !model_.has_colour() || !normalised.has_colour()) return;
+  const std::size_t n = d.cloud.size();
+  const std::size_t m = model_.gaussians().size();
+  // Per reference Gaussian: the points it is expected to explain (its share of the
+  // density where each point lies) and those it explains (its share once the point's
+  // colour is weighed in).
+  std::vector<float> expected(m, 0.0F);
+  std::vector<float> explained(m, 0.0F);
+  std::vector<std::uint32_t> winner(n, UINT32_MAX);
+  std::vector<std::uint32_t> cand;
+  std::vector<float> log_w;
+  std::vector<float> log_post;
+  const auto colour_of = [&](std::size_t i) {
+    return Eigen::Vector3f(normalised.colours[i].r, normalised.colours[i].g,
+                           normalised.colours[i].b);
+  };
+  const auto candidates = [&](std::size_t i) {
+    cand.clear();
+    log_w.clear();
+    log_post.clear();
+    const Eigen::Vector3f colour = colour_of(i);
+    for_colour_candidates(
+        d.cloud.positions[i], [&](std::uint32_t k, const NdtGaussian& g, const Frame& f) {
+          const Eigen::Vector3f e = colour - g.colour_mean;
+          cand.push_back(k);
+          log_w.push_back(f.log_density);
+          log_post.push_back(f.log_density + f.colour_log_norm - 0.5F * e.dot(f.colour_inv * e));
+        });
+  };
+  const auto eligible = [&](std::size_t i) {
+    return d.labels[i] == PointLabel::kUnchanged && normalised.is_coloured(i) &&
+           d.scores.colour_status[i] == ScoreStatus::kScored;
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!eligible(i)) continue;
+    candidates(i);
+    if (cand.empty()) continue;
+    const float max_w = *std::max_element(log_w.begin(), log_w.end());
+    const auto best = std::max_element(log_post.begin(), log_post.end());
+    const float max_p = *best;
+    winner[i] = cand[static_cast<std::size_t>(best - log_post.begin())];
+    float sum_w = 0.0F;
+    float sum_p = 0.0F;
+    for (std::size_t k = 0; k < cand.size(); ++k) {
+      log_w[k] = std::exp(log_w[k] - max_w);
+      log_post[k] = std::exp(log_post[k] - max_p);
+      sum_w += log_w[k];
+      sum_p += log_post[k];
+    }
+    for (std::size_t k = 0; k < cand.size(); ++k) {
+      expected[cand[k]] += log_w[k] / sum_w;
+      explained[cand[k]] += log_post[k] / sum_p;
+    }
+  }
+  // A colour gone from where its Gaussian should explain many points.
+  std::vector<std::uint8_t> vanished(m, 0);
+  bool any = false;
+  for (std::size_t g = 0; g < m; ++g) {
+    if (static_cast<double>(expected[g]) < static_cast<double>(params_.vanished_min_expected)) {
+      continue;
+    }
+    ++d.stats.colours_tested;
+    if (static_cast<double>(explained[g]) <=
+        params_.vanished_max_share * static_cast<double>(expected[g])) {
+      vanished[g] = 1;
+      any = true;
+      ++d.stats.colours_vanished;
+    }
+  }
+  if (!any) return;
+  // The points where a vanished colour should be, now of another colour.
+  for (std::size_t i = 0; i < n; ++i) {
+    if (winner[i] == UINT32_MAX || vanished[winner[i]] != 0) continue;
+    bool in_vanished = false;
+    for_colour_candidates(d.cloud.positions[i],
+                          [&](std::uint32_t k, const NdtGaussian&, const Frame&) {
+                            in_vanished = in_vanished || vanished[k] != 0;
+                          });
+    if (in_vanished) {
+      d.labels[i] = PointLabel::kColour;
+      ++d.stats.vanished_colour_points;
+    }
+  }
+}
+
 void ChangeDetector::build_regions(ScanDetection& d, const Scan& scan) const {
   struct Member {
     Eigen::Vector3f p;
@@ -448,8 +569,7 @@ void ChangeDetector::build_regions(ScanDetection& d, const Scan& scan) const {
     RegionKind kind;
   };
   // Connected cells of the members; a region takes the kind most of its members have.
-  const auto make_regions = [&](const std::vector<Member>& members, double cell_m,
-                                std::size_t min_cells, std::size_t min_points) {
+  const auto make_regions = [&](const std::vector<Member>& members, double cell_m) {
     const auto inv = static_cast<float>(1.0 / cell_m);
     std::vector<CellIndex> cells;
     std::vector<std::uint32_t> cell_of_member(members.size());
@@ -464,11 +584,9 @@ void ChangeDetector::build_regions(ScanDetection& d, const Scan& scan) const {
     std::size_t count = 0;
     const std::vector<std::uint32_t> component = connected_cells(cells, count);
     std::vector<std::vector<Eigen::Vector3f>> points(count);
-    std::vector<std::size_t> cell_count(count, 0);
     std::vector<std::array<std::size_t, kRegionKindCount>> kinds(count);
     std::vector<double> sum(count, 0.0);
     std::vector<float> max(count, 0.0F);
-    for (std::uint32_t k : component) ++cell_count[k];
     for (std::size_t i = 0; i < members.size(); ++i) {
       const std::uint32_t k = component[cell_of_member[i]];
       points[k].push_back(members[i].p);
@@ -482,7 +600,7 @@ void ChangeDetector::build_regions(ScanDetection& d, const Scan& scan) const {
                                        kinds[k].begin());
       r.point_count = points[k].size();
       r.box = oriented_box(points[k]);
-      if (cell_count[k] < min_cells || r.point_count < min_points ||
+      if (r.point_count < params_.min_region_points ||
           static_cast<double>(r.box.size()[0]) < params_.min_region_extent_m ||
           static_cast<double>(r.box.size()[1]) < params_.min_region_width_m) {
         ++d.stats.regions_dropped;
@@ -514,14 +632,14 @@ void ChangeDetector::build_regions(ScanDetection& d, const Scan& scan) const {
       flagged.push_back({d.cloud.positions[i], d.scores.colour[i], RegionKind::kColour});
     }
   }
-  make_regions(flagged, params_.cluster_cell_m, 1, params_.min_region_points);
+  make_regions(flagged, params_.cluster_cell_m);
   if (!d.disappeared_points.empty()) {
     std::vector<Member> gone;
     const ScalarField* s = d.disappeared_points.field(kSpatialScoreField);
     for (std::size_t i = 0; i < d.disappeared_points.size(); ++i) {
       gone.push_back({d.disappeared_points.positions[i], s->values[i], RegionKind::kDisappeared});
     }
-    make_regions(gone, params_.cluster_cell_m, params_.min_disappeared_cells, 1);
+    make_regions(gone, params_.cluster_cell_m);
   }
 }
 
@@ -554,6 +672,7 @@ ScanDetection ChangeDetector::detect(const Scan& scan, const Transform& T_model_
 
   label_points(d);
   find_disappeared(d);
+  label_vanished_colours(d, normalised);
   for (PointLabel l : d.labels) ++d.stats.labels[static_cast<std::size_t>(l)];
 
   // The scan's own fields (e.g. the simulator's object ids) stay; the scores join them.

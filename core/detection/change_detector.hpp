@@ -117,13 +117,44 @@ struct DetectionParams {
   /// Factors are clamped to [1 / this, this]: a larger cast is not a light but an error.
   double white_balance_max_factor = 2.0;
 
+  /// Vanished colours (beyond the paper): the per-point query (Sec. V-B) pairs a point
+  /// with the candidate Gaussian that explains its position and colour best, so a new
+  /// poster in the colour of the wall just behind it is explained point by point. Per
+  /// reference Gaussian, over the whole scan, two counts are compared instead: the points
+  /// it is expected to explain (each point inside its support, as the query's 27 cells,
+  /// shared among the candidates in proportion to their density there: coloured points
+  /// over the support's volume, a uniform patch as in ScoreDistance::kOutsideSupport), and
+  /// those it explains (the same shares weighted by each candidate's colour likelihood).
+  /// A Gaussian expected to explain at least `vanished_min_expected` points that explains
+  /// at most `vanished_max_share` of them has lost its colour: the points inside its
+  /// support whose colour went to another Gaussian are labelled colour. A global shift of
+  /// the light moves every colour alike and the nearest one still wins, so only a colour
+  /// that is gone from its place counts. Off by default: it finds store_lab's replaced
+  /// poster but also flags unchanged posters (docs/evaluation.md, "Vanished colours").
+  bool vanished_colours = false;
+  /// Expected points below this: the Gaussian is not tested (as min_region_points).
+  double vanished_min_expected = 25.0;
+  /// Explained share at or below this: the colour is gone, in [0, 1).
+  double vanished_max_share = 0.1;
+
   /// Clustering: high-difference points (and disappeared cells) are grouped by connected
   /// cells of this edge (26-neighbourhood), metres: two points up to ~1.7 cells apart join.
   double cluster_cell_m = 0.1;
-  /// Regions of appeared or colour points with fewer members are dropped.
+  /// The minimum size of a change, one rule for every kind. A region of fewer members is
+  /// dropped: current points (appeared, colour), or crossings of current rays through the
+  /// vanished surface (disappeared). At the paper's sampling (SICK LMS 200 at 0.25 deg, a
+  /// line every 0.53 deg at the 10 deg/s tilt of AcquisitionParams) one point stands for
+  /// r^2 x 4.0e-5 m^2 of surface facing the sensor at range r, so 25 points are 0.009 m^2
+  /// (a 10 x 10 cm patch) seen from 3 m and 0.025 m^2 (16 x 16 cm) from 5 m; the smallest
+  /// change of the paper (Sec. VI-D, box E, 0.15 x 0.25 x 0.4 m) shows 25 from its
+  /// smallest face up to 6.1 m. The rays of disappeared regions are the visibility map's,
+  /// one per VisibilityParams::ray_dedupe_m (5 cm) cell of where they now end, so 25
+  /// crossings are at least 25 such cells seen through the vanished surface: 25 x 25 cm of
+  /// it just in front of what is now seen, less the farther that lies behind. Chosen on
+  /// paper_lab (docs/evaluation.md): 25 and 50 keep all 13 ground-truth regions, 100
+  /// loses the stripe b, 400 E's old place (its largest per pose is ~120 crossings); the
+  /// disappeared false alarms of the other scenes have 4-9 crossings.
   std::size_t min_region_points = 25;
-  /// Disappeared regions with fewer cells are dropped.
-  std::size_t min_disappeared_cells = 3;
   /// Regions whose largest extent is below this are dropped, metres.
   double min_region_extent_m = 0.05;
   /// Regions whose second largest extent is below this are dropped, metres: a line of
@@ -167,6 +198,9 @@ struct DetectionStats {
   std::size_t disappeared_voxels = 0;   ///< ... meeting disappeared_min_fraction
   std::size_t regions_dropped = 0;      ///< clusters below the minimum sizes
   std::size_t rejected_by_samples = 0;  ///< passes the NDT took that the reference returns refused
+  std::size_t colours_tested = 0;       ///< Gaussians expected to explain enough points
+  std::size_t colours_vanished = 0;     ///< ... that explain almost none of them
+  std::size_t vanished_colour_points = 0;  ///< points labelled colour for a vanished one
   /// The white balance divided out of the normalised colours (1, 1, 1: none) and the
   /// samples it was estimated from.
   Eigen::Vector3f white_balance = Eigen::Vector3f::Ones();
@@ -232,6 +266,12 @@ class ChangeDetector {
     Eigen::Vector3f sigma;
     Eigen::Vector3f inv_sigma;
     Eigen::Vector3f half_width;
+    // Vanished colours: log of the support's density (coloured points over the volume of the
+    // support grown by the query's noise allowance), the colour covariance's inverse and
+    // the log of its normalisation.
+    float log_density = 0.0F;
+    Eigen::Matrix3f colour_inv = Eigen::Matrix3f::Identity();
+    float colour_log_norm = 0.0F;
   };
 
   bool within_tolerance(const Eigen::Vector3f& p) const;
@@ -250,6 +290,13 @@ class ChangeDetector {
   Eigen::Vector3f estimate_white_balance(const PointCloud& normalised, std::size_t& used) const;
   void label_points(ScanDetection& d) const;
   void find_disappeared(ScanDetection& d) const;
+  // Calls f(index, gaussian, frame) for every coloured Gaussian of the 27 cells around `p`
+  // whose support (grown by the query's noise allowance) holds it.
+  template <typename F>
+  void for_colour_candidates(const Eigen::Vector3f& p, F&& f) const;
+  // Vanished colours (DetectionParams::vanished_colours) from the normalised, balanced
+  // colours the query scored.
+  void label_vanished_colours(ScanDetection& d, const PointCloud& normalised) const;
   void build_regions(ScanDetection& d, const Scan& scan) const;
 
   const ColourNdt& model_;

@@ -163,7 +163,10 @@ json to_json(const ScanDetection& d) {
             {"rejected_by_ndt", s.rejected_by_ndt},
             {"passed_voxels", s.passed_voxels},
             {"disappeared_voxels", s.disappeared_voxels},
-            {"regions_dropped", s.regions_dropped}}},
+            {"regions_dropped", s.regions_dropped},
+            {"colours_tested", s.colours_tested},
+            {"colours_vanished", s.colours_vanished},
+            {"vanished_colour_points", s.vanished_colour_points}}},
           {"regions", regions}};
 }
 

@@ -177,12 +177,21 @@ int eval_scene(const std::vector<std::string>& args) {
       "reference returns")(
       "estimator", po::value<std::string>(),
       "ransac (default: RANSAC, then the trimmed SVD) or trimmed-svd (the paper's alone)")(
-      "no-scan-outputs", "write only the fused report and map, no per-scan clouds and crops");
+      "no-scan-outputs", "write only the fused report and map, no per-scan clouds and crops")(
+      "vanished-colours",
+      "also the vanished-colour evidence per reference Gaussian (DetectionParams::"
+      "vanished_colours, off by default)")(
+      "vanished-max-share", po::value<double>(),
+      "explained share at or below which a colour is gone (default: "
+      "DetectionParams::vanished_max_share)")(
+      "min-region-points", po::value<std::size_t>(),
+      "members a region of any kind needs (default: DetectionParams::min_region_points)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
              "patrolctl eval --scene FILE [--variant NAME] --json OUT [--work DIR] "
              "[--no-visibility] [--own-cell] [--no-tolerance] [--estimator E] [--reuse-model] "
-             "[--reuse-poses] [--no-scan-outputs] [--no-white-balance] [--no-pass-samples]")) {
+             "[--reuse-poses] [--no-scan-outputs] [--no-white-balance] [--no-pass-samples] "
+             "[--vanished-colours] [--vanished-max-share S] [--min-region-points N]")) {
     return 0;
   }
   const auto t_all = Clock::now();
@@ -271,6 +280,13 @@ int eval_scene(const std::vector<std::string>& args) {
   if (vm.count("no-tolerance") != 0) options.detection.registration_tolerance_m = 0.0;
   if (vm.count("no-white-balance") != 0) options.detection.white_balance = false;
   if (vm.count("no-pass-samples") != 0) options.detection.pass_interior_margin_m = -1.0;
+  if (vm.count("vanished-colours") != 0) options.detection.vanished_colours = true;
+  if (vm.count("vanished-max-share") != 0) {
+    options.detection.vanished_max_share = vm["vanished-max-share"].as<double>();
+  }
+  if (vm.count("min-region-points") != 0) {
+    options.detection.min_region_points = vm["min-region-points"].as<std::size_t>();
+  }
   if (vm.count("reuse-poses") != 0) {
     options.registration_cache =
         work / ("poses-" + patrol_dir.filename().string() + "-" + estimator + ".json");
@@ -381,6 +397,9 @@ int eval_scene(const std::vector<std::string>& args) {
         {"registration_tolerance_m", options.detection.registration_tolerance_m},
         {"white_balance", options.detection.white_balance},
         {"pass_interior_margin_m", options.detection.pass_interior_margin_m},
+        {"vanished_colours", options.detection.vanished_colours},
+        {"vanished_max_share", options.detection.vanished_max_share},
+        {"min_region_points", options.detection.min_region_points},
         {"estimator", estimator},
         {"seed", seed}}},
       {"rules",

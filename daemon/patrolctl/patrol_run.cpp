@@ -327,14 +327,16 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     write_s += seconds_since(t0);
     print_line(
         format("scan %s: %zu regions, %zu appeared / %zu colour / %zu unknown points, "
-               "%zu disappeared voxels, white balance %.3f %.3f %.3f (%.2f s)",
+               "%zu disappeared voxels, white balance %.3f %.3f %.3f, vanished colours %zu points "
+               "(%zu of %zu Gaussians) (%.2f s)",
                raw.id.c_str(), d.regions.size(),
                d.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)],
                d.stats.labels[static_cast<std::size_t>(PointLabel::kColour)],
                d.stats.labels[static_cast<std::size_t>(PointLabel::kUnknown)],
                d.disappeared_voxels.size(), static_cast<double>(d.stats.white_balance[0]),
                static_cast<double>(d.stats.white_balance[1]),
-               static_cast<double>(d.stats.white_balance[2]), s));
+               static_cast<double>(d.stats.white_balance[2]), d.stats.vanished_colour_points,
+               d.stats.colours_vanished, d.stats.colours_tested, s));
     if (hook) hook(scan, r, &d);
     run.detection_scans.push_back(std::move(dj));
     // Fusion needs only the regions, the ray ends and the origin.

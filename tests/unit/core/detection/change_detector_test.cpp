@@ -382,6 +382,52 @@ TEST(PassConfirmation, ARayThroughTheMiddleOfAVanishedBoardIsDisappeared) {
   }
 }
 
+namespace overhang_test {
+
+// A patrol scan from (0, 0.16, 0.25) with `ny` x `nz` rays on a 5 cm grid ending on the
+// wall at x = 3.2 around (0.16, 0.2625), one per 5 cm ray cell of the visibility map
+// (VisibilityParams::ray_dedupe_m, away from the cell borders): each crosses the vanished
+// board once, 3.5 cm apart (2.23 / 3.2 of the grid), at least 5 mm from a voxel border.
+Scan rays_through(int ny, int nz) {
+  Scan s;
+  s.id = "grid";
+  s.sensor_origin = Eigen::Vector3d(0.0, 0.16, 0.25);
+  for (int iy = 0; iy < ny; ++iy) {
+    for (int iz = 0; iz < nz; ++iz) {
+      const float y = 0.16F + 0.05F * (static_cast<float>(iy) - 0.5F * static_cast<float>(ny - 1));
+      const float z =
+          0.2625F + 0.05F * (static_cast<float>(iz) - 0.5F * static_cast<float>(nz - 1));
+      s.points.push_back({3.2F, y, z}, Rgb{128, 128, 128});
+    }
+  }
+  return s;
+}
+
+}  // namespace overhang_test
+
+TEST(RegionMinimum, AVanishedPatchNeedsAsManyCrossingsAsAnAppearedOne) {
+  using namespace overhang_test;
+  const Fixture& f = fixture();
+  const DetectionParams params;
+  ASSERT_EQ(params.min_region_points, 25U) << "the sizes below are built around 25";
+  const ChangeDetector detector(f.ndt, &f.visibility, {}, params, &f.samples);
+  // 5 x 5 rays: 25 crossings over 14 x 14 cm, above the extent minima (5 and 3 cm):
+  // exactly the minimum, one region of every crossing.
+  const ScanDetection at = detector.detect(rays_through(5, 5), Transform::Identity());
+  ASSERT_EQ(at.disappeared_points.size(), 25U);
+  ASSERT_EQ(at.regions.size(), 1U);
+  EXPECT_EQ(at.regions[0].kind, RegionKind::kDisappeared);
+  EXPECT_EQ(at.regions[0].point_count, 25U);
+  // The premise: the extents pass (14 cm across the grid, whichever in-plane axes the
+  // isotropic square gives the box).
+  EXPECT_GE(at.regions[0].box.size()[1], 0.13F);
+  // 4 x 6 rays: 24 crossings over 10 x 17 cm, wide enough, one short: no region.
+  const ScanDetection under = detector.detect(rays_through(4, 6), Transform::Identity());
+  ASSERT_EQ(under.disappeared_points.size(), 24U);
+  EXPECT_TRUE(under.regions.empty());
+  EXPECT_EQ(under.stats.regions_dropped, 1U);
+}
+
 // ---------------------------------------------------------------- white balance
 
 namespace {
@@ -439,6 +485,129 @@ TEST(WhiteBalance, ARealColourChangeSurvivesTheBalance) {
   const auto found = regions_near(d, kPatch, 0.05);
   ASSERT_EQ(found.size(), 1U);
   EXPECT_EQ(found.front()->kind, RegionKind::kColour);
+}
+
+// ---------------------------------------------------------------- vanished colours
+
+namespace poster_test {
+
+// A cream wall at x = 4 with a 0.6 x 0.85 m poster 6 mm in front of it: navy in the
+// reference with cream lines of text (2 cm every 10 cm), all cream in the patrol (a new
+// poster of the same size, in the wall's colour).
+constexpr Rgb kCream{214, 206, 188};
+constexpr Rgb kNavy{30, 40, 70};
+const Eigen::AlignedBox3d kPoster(Eigen::Vector3d(3.994, 1.2, 1.0),
+                                  Eigen::Vector3d(4.0, 1.8, 1.85));
+
+Room poster_room(bool replaced) {
+  Room r = synthetic::shell({4.0, 3.0, 2.8});
+  r.find("wall_x1")->paint = solid(kCream);
+  if (replaced) {
+    r.add("poster", kPoster.min(), kPoster.max(), solid(kCream));
+  } else {
+    r.add("poster", kPoster.min(), kPoster.max(), [](const Eigen::Vector3d& q) {
+      return std::fmod(q.z() - 1.0, 0.1) < 0.02 ? kCream : kNavy;
+    });
+  }
+  return r;
+}
+
+struct Fixture {
+  ColourNdt ndt;
+  VisibilityMap visibility;
+};
+
+const Fixture& fixture() {
+  static const Fixture f = [] {
+    Fixture x;
+    const Room room = poster_room(false);
+    PointCloud all;
+    std::uint32_t seed = 300;
+    for (const Eigen::Vector3d& o :
+         {Eigen::Vector3d(1.5, 1.2, 1.0), Eigen::Vector3d(2.0, 2.0, 1.0)}) {
+      const PointCloud c = synthetic::scan(room, o, kStepDeg, kNoise, seed++);
+      x.visibility.insert_scan(o.cast<float>(), c.positions);
+      all.append(c);
+    }
+    all.fields.clear();
+    normalise_illumination(all);
+    x.ndt = build_colour_ndt(all).model;
+    return x;
+  }();
+  return f;
+}
+
+Scan patrol_scan(bool replaced) {
+  Scan s;
+  s.id = replaced ? "replaced" : "same";
+  s.sensor_origin = Eigen::Vector3d(1.8, 1.6, 1.0);
+  s.points = synthetic::scan(poster_room(replaced), s.sensor_origin, kStepDeg, kNoise, 9);
+  return s;
+}
+
+std::size_t colour_points_on_poster(const ScanDetection& d) {
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < d.cloud.size(); ++i) {
+    n += (d.labels[i] == PointLabel::kColour &&
+          kPoster.exteriorDistance(d.cloud.positions[i].cast<double>()) < 0.01)
+             ? 1U
+             : 0U;
+  }
+  return n;
+}
+
+std::size_t poster_points(const ScanDetection& d) {
+  std::size_t n = 0;
+  for (const Eigen::Vector3f& q : d.cloud.positions) {
+    n += kPoster.exteriorDistance(q.cast<double>()) < 0.01 ? 1U : 0U;
+  }
+  return n;
+}
+
+ChangeDetector poster_detector(bool vanished_colours) {
+  DetectionParams p;
+  p.vanished_colours = vanished_colours;
+  return ChangeDetector(fixture().ndt, &fixture().visibility, {}, p);
+}
+
+}  // namespace poster_test
+
+TEST(VanishedColours, APosterReplacedByOneInTheWallsColourIsAColourRegion) {
+  using namespace poster_test;
+  const ChangeDetector without = poster_detector(false);
+  const ChangeDetector with = poster_detector(true);
+  const Scan s = patrol_scan(true);
+  const ScanDetection a = without.detect(s, Transform::Identity());
+  const ScanDetection b = with.detect(s, Transform::Identity());
+  const std::size_t on_poster = poster_points(b);
+  ASSERT_GT(on_poster, 500U);
+  // The premise: point by point, the cream lines of the old poster (and the wall behind
+  // it) explain the new cream poster.
+  EXPECT_LT(colour_points_on_poster(a), on_poster / 10);
+  // The navy Gaussians explain none of the points where they should explain most.
+  EXPECT_GE(b.stats.colours_vanished, 1U);
+  EXPECT_GE(colour_points_on_poster(b), on_poster * 8 / 10);
+  std::size_t regions = 0;
+  for (const ChangeRegion& r : b.regions) {
+    if (r.kind != RegionKind::kColour) continue;
+    ++regions;
+    // The poster (0.85 x 0.6 m) and the wall around it as far as the navy Gaussians'
+    // supports reach (up to ~0.25 m past its edges here), flat on the wall.
+    EXPECT_GE(r.box.size()[0], 0.8F);
+    EXPECT_LE(r.box.size()[0], 1.35F);
+    EXPECT_GE(r.box.size()[1], 0.55F);
+    EXPECT_LE(r.box.size()[1], 1.1F);
+    EXPECT_LT(r.box.size()[2], 0.05F);
+  }
+  EXPECT_EQ(regions, 1U);
+}
+
+TEST(VanishedColours, TheUnchangedPosterRaisesNothing) {
+  using namespace poster_test;
+  const ScanDetection d = poster_detector(true).detect(patrol_scan(false), Transform::Identity());
+  EXPECT_GT(d.stats.colours_tested, 0U);
+  EXPECT_EQ(d.stats.colours_vanished, 0U);
+  EXPECT_TRUE(d.regions.empty());
 }
 
 }  // namespace
