@@ -152,7 +152,7 @@ struct DetectionParams {
   /// crossings are at least 25 such cells seen through the vanished surface: 25 x 25 cm of
   /// it just in front of what is now seen, less the farther that lies behind. Chosen on
   /// paper_lab (docs/evaluation.md): 25 and 50 keep all 13 ground-truth regions, 100
-  /// loses the stripe b, 400 E's old place (its largest per pose is ~120 crossings); the
+  /// loses the stripe b, 400 E's old place (its largest per pose is 285 crossings); the
   /// disappeared false alarms of the other scenes have 4-9 crossings.
   std::size_t min_region_points = 25;
   /// Regions whose largest extent is below this are dropped, metres.
