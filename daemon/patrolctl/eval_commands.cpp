@@ -181,6 +181,9 @@ int eval_scene(const std::vector<std::string>& args) {
       "vanished-colours",
       "also the vanished-colour evidence per reference Gaussian (DetectionParams::"
       "vanished_colours, off by default)")(
+      "vanished-min-expected", po::value<double>(),
+      "expected points below which a Gaussian's colour is not tested (default: "
+      "DetectionParams::vanished_min_expected)")(
       "vanished-max-share", po::value<double>(),
       "explained share at or below which a colour is gone (default: "
       "DetectionParams::vanished_max_share)")(
@@ -191,7 +194,8 @@ int eval_scene(const std::vector<std::string>& args) {
              "patrolctl eval --scene FILE [--variant NAME] --json OUT [--work DIR] "
              "[--no-visibility] [--own-cell] [--no-tolerance] [--estimator E] [--reuse-model] "
              "[--reuse-poses] [--no-scan-outputs] [--no-white-balance] [--no-pass-samples] "
-             "[--vanished-colours] [--vanished-max-share S] [--min-region-points N]")) {
+             "[--vanished-colours] [--vanished-max-share S] [--vanished-min-expected N] "
+             "[--min-region-points N]")) {
     return 0;
   }
   const auto t_all = Clock::now();
@@ -281,6 +285,9 @@ int eval_scene(const std::vector<std::string>& args) {
   if (vm.count("no-white-balance") != 0) options.detection.white_balance = false;
   if (vm.count("no-pass-samples") != 0) options.detection.pass_interior_margin_m = -1.0;
   if (vm.count("vanished-colours") != 0) options.detection.vanished_colours = true;
+  if (vm.count("vanished-min-expected") != 0) {
+    options.detection.vanished_min_expected = vm["vanished-min-expected"].as<double>();
+  }
   if (vm.count("vanished-max-share") != 0) {
     options.detection.vanished_max_share = vm["vanished-max-share"].as<double>();
   }
@@ -399,6 +406,7 @@ int eval_scene(const std::vector<std::string>& args) {
         {"pass_interior_margin_m", options.detection.pass_interior_margin_m},
         {"vanished_colours", options.detection.vanished_colours},
         {"vanished_max_share", options.detection.vanished_max_share},
+        {"vanished_min_expected", options.detection.vanished_min_expected},
         {"min_region_points", options.detection.min_region_points},
         {"estimator", estimator},
         {"seed", seed}}},
