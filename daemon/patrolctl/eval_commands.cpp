@@ -129,6 +129,26 @@ std::string fmt_or_dash(const nlohmann::json& j, const char* fmt, double scale =
   return j.is_number() ? format(fmt, j.get<double>() * scale) : std::string("-");
 }
 
+// What the registration of a patrol scan reads of the model (register_to_model): its
+// settings and reference scans (features, kept clouds, poses), not the NDT, which only
+// detection reads. The pose cache is keyed by these, so that a model rebuilt with another
+// NDT (another query support, another split rule) keeps its registered poses; a change of
+// anything registration reads changes these bytes and the key.
+std::string registration_fingerprint(const ReferenceModel& model) {
+  std::vector<std::uint8_t> parts;  // the CRC of each part, little-endian
+  const auto append_u32 = [&parts](std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) parts.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+  };
+  append_u32(crc32(serialise_settings(model.settings())));
+  std::size_t size = 0;
+  for (std::size_t k = 0; k < model.size(); ++k) {
+    const std::vector<std::uint8_t> scan = serialise_model_scan(model.info(k), model.scans()[k]);
+    append_u32(crc32(scan));
+    size += scan.size();
+  }
+  return format("model settings and %zu scans crc %08x size %zu", model.size(), crc32(parts), size);
+}
+
 // What a recording's registration depends on: its index's CRC and every file's name and
 // size (the images and clouds are too large to hash on every run; a re-recording
 // rewrites the index).
@@ -274,9 +294,8 @@ int eval_scene(const std::vector<std::string>& args) {
   if (vm.count("reuse-poses") != 0) {
     options.registration_cache =
         work / ("poses-" + patrol_dir.filename().string() + "-" + estimator + ".json");
-    options.registration_cache_key =
-        format("model crc %08x size %zu; ", crc32(model_bytes), model_bytes.size()) + "patrol " +
-        recording_fingerprint(patrol_dir) + "; estimator " + estimator;
+    options.registration_cache_key = registration_fingerprint(model) + "; patrol " +
+                                     recording_fingerprint(patrol_dir) + "; estimator " + estimator;
   }
   const DatasetReader tour(tour_dir);
   const DatasetReader patrol(patrol_dir);
