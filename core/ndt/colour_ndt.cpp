@@ -8,6 +8,7 @@
 #include <cassert>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <numeric>
 #include <utility>
 
@@ -31,23 +32,30 @@ constexpr auto kLaneCount = static_cast<std::size_t>(kLanes);
 using Lanes = std::array<float, kLaneCount>;
 
 // One side (spatial or colour) of a Gaussian in the form the query wants: the mean, the
-// principal axes as rows (ascending eigenvalues), 1/eigenvalue and the support
-// half-width per axis (see ScoreDistance). Stored as kValues consecutive floats, which the
-// kernel broadcasts: repeating each value across the SIMD width would save the broadcast
-// but make the tables 4-8x larger (576 bytes per Gaussian with SSE), which costs more in
+// principal axes as rows (ascending eigenvalues), 1/eigenvalue, the support along each
+// principal axis (see ScoreDistance) and, spatially, the box along the model's axes
+// around the Gaussian's points. Stored as consecutive floats, which the kernel
+// broadcasts: repeating each value across the SIMD width would save the broadcast but
+// make the tables 4-8x larger (576 bytes per Gaussian with SSE), which costs more in
 // cache misses and, on every build, in page faults on the fresh memory.
 enum Value : std::size_t {
   kMean = 0,        // 3 values
   kAxes = 3,        // 9 values, row-major
   kInvLambda = 12,  // 3 values
-  kHalfWidth = 15,  // 3 values
-  kValues = 18,
+  kLow = 15,        // 3 values: the support along the principal axes, from the mean
+  kHigh = 18,       // 3 values
+  kColourValues = 21,
+  kPointsLow = 21,   // 3 values: spatial only, the box along x, y, z around the points,
+  kPointsHigh = 24,  // 3 values   from the mean
+  kSpatialValues = 27,
 };
-constexpr std::size_t kStride = kValues;  // floats per component
+constexpr std::size_t kStride = kSpatialValues;       // floats per spatial component
+constexpr std::size_t kColourStride = kColourValues;  // floats per colour component
 
 // What a cell's pruning bound needs of a component (ColourNdt::cell_bounds_).
 struct Extent {
-  Eigen::Vector3d half_size;  // of the axis-aligned box around the support, about the mean
+  Eigen::Vector3d low;  // of the axis-aligned box around the support, from the mean
+  Eigen::Vector3d high;
   double lambda_max = 0.0;
 };
 
@@ -56,40 +64,66 @@ void append(const std::array<float, kN>& v, std::vector<float>& out) {
   out.insert(out.end(), v.begin(), v.end());
 }
 
+// The measured extents of a spatial Gaussian's points (NdtGaussian::extent_low ..
+// box_high); null for colour.
+struct Measured {
+  const Eigen::Vector3f& low;
+  const Eigen::Vector3f& high;
+  const Eigen::Vector3f& box_low;
+  const Eigen::Vector3f& box_high;
+};
+
 Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
-                        double floor_variance, double max_ratio, std::vector<float>& out) {
-  // Decomposed in double: the thin axis of a plane is ~1e-4 of the others. The closed
-  // form for 3x3 is ~10x faster than the iterative solver and, in double, accurate to
-  // far below the noise floor.
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-  es.computeDirect(cov.cast<double>());
-  const Eigen::Vector3d lambda = es.eigenvalues();
-  const Eigen::Matrix3f axes = es.eigenvectors().transpose().cast<float>();
-  // Support half-width (ScoreDistance::kOutsideSupport) from the variance beyond the
-  // noise floor, s^2 = lambda - floor^2 (the floor is noise, not extent). A uniform
-  // interval has half-width sqrt(3) s, but when two eigenvalues are (nearly) equal their
-  // eigenvectors are arbitrary: a square patch's axes may come out at 45 deg, and its
-  // corners, sqrt(6) s from the centre, would poke out of a sqrt(3) s box. sqrt(6) s
-  // covers a uniform rectangle of any in-plane orientation, at the price of reaching up
-  // to 1.4x beyond a rectangle's true edge (inside a neighbour cell's own support).
-  // The level the build raised small eigenvalues to is the floor or, on large cells,
+                        double floor_variance, double max_ratio, const Measured* measured,
+                        std::vector<float>& out) {
+  // The axes the build measured the extents along (principal_axes, the same bits).
+  const PrincipalAxes pa = principal_axes(cov);
+  const Eigen::Vector3d& lambda = pa.lambda;
+  const Eigen::Matrix3f axes = pa.axes.transpose().cast<float>();
+  // The second-moment half-width sqrt(6 s^2), s^2 = lambda - raised: the variance beyond
+  // what the build raised small eigenvalues to, the noise floor or, on large cells,
   // lambda_max / max_eigenvalue_ratio (regularise() in ndt_build.cpp); neither is
-  // extent, so both are taken off: the ratio cap keeps the inverse conditioned without
-  // making a 2 m wall several centimetres thick to the query.
+  // extent. sqrt(6) s holds a uniform rectangle of that variance in any orientation
+  // (sqrt(3) s along its own axes), and reaches up to 1.4x past its edge.
   const double raised = std::max(floor_variance, lambda.maxCoeff() / max_ratio);
-  const Eigen::Vector3f h =
-      (6.0 * (lambda.array() - raised).max(0.0)).sqrt().matrix().cast<float>();
-  std::array<float, kValues> v{};
+  const Eigen::Vector3d w = (6.0 * (lambda.array() - raised).max(0.0)).sqrt().matrix();
+  // Spatially the support is where the reference had points: the measured interval of
+  // the projections along each axis, which ends at a rectangle's edge and, across two
+  // layers t apart, spans t/2 either side. It holds the reference points' own noise too
+  // (their extremes reach 3-4 sigma across a wall of thousands of points), which the
+  // second-moment width takes off with the floor: each bounds the surface, so the
+  // support is the part inside both. In colour, where no surface has an edge, it is the
+  // second-moment width.
+  Eigen::Vector3d lo = -w;
+  Eigen::Vector3d hi = w;
+  if (measured != nullptr) {
+    lo = lo.cwiseMax(measured->low.cast<double>());
+    hi = hi.cwiseMin(measured->high.cast<double>());
+  }
+  std::array<float, kSpatialValues> v{};
   for (int k = 0; k < 3; ++k) {
     const auto u = static_cast<std::size_t>(k);
     v[kMean + u] = mean[k];
     v[kInvLambda + u] = static_cast<float>(1.0 / lambda[k]);
-    v[kHalfWidth + u] = h[k];
+    v[kLow + u] = static_cast<float>(lo[k]);
+    v[kHigh + u] = static_cast<float>(hi[k]);
     for (int l = 0; l < 3; ++l) v[kAxes + 3 * u + static_cast<std::size_t>(l)] = axes(k, l);
   }
+  if (measured == nullptr) {
+    out.insert(out.end(), v.begin(), v.begin() + kColourValues);
+    // The box |axes y| <= w, seen along the world axes.
+    const Eigen::Vector3d half = pa.axes.cwiseAbs() * w;
+    return {-half, half, lambda.maxCoeff()};
+  }
+  for (int k = 0; k < 3; ++k) {
+    const auto u = static_cast<std::size_t>(k);
+    v[kPointsLow + u] = measured->box_low[k];
+    v[kPointsHigh + u] = measured->box_high[k];
+  }
   append(v, out);
-  // The support box |axes y| <= h, seen along the world axes.
-  return {es.eigenvectors().cwiseAbs() * h.cast<double>(), lambda.maxCoeff()};
+  // The support lies in the box around the points (the kernel's d^2 is at least the
+  // part of the offset outside it, kPointsLow..kPointsHigh).
+  return {measured->box_low.cast<double>(), measured->box_high.cast<double>(), lambda.maxCoeff()};
 }
 
 // Per cell with Gaussians, kCellValues floats: an axis-aligned box holding the support
@@ -103,6 +137,18 @@ enum CellValue : std::size_t {
 constexpr std::size_t kCellStride = kCellValues;
 
 }  // namespace
+
+// Not inlined: one copy of the code, so that the build and the query, which call it in
+// different translation units, get the same bits (contraction of a*b+c into a fused
+// multiply-add may differ between inlined copies).
+[[gnu::noinline]] PrincipalAxes principal_axes(const Eigen::Matrix3f& covariance) {
+  // Decomposed in double: the thin axis of a plane is ~1e-4 of the others. The closed
+  // form for 3x3 is ~10x faster than the iterative solver and, in double, accurate to
+  // far below the noise floor.
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(covariance.cast<double>());
+  return {es.eigenvalues(), es.eigenvectors()};
+}
 
 void NdtScores::resize(std::size_t n) {
   spatial.resize(n, kNaN);
@@ -119,7 +165,7 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
   const double colour_floor = params_.colour_noise_sigma * params_.colour_noise_sigma;
   const double ratio = params_.max_eigenvalue_ratio;
   spatial_lanes_.reserve(gaussians_.size() * kStride);
-  colour_lanes_.reserve(gaussians_.size() * kStride);
+  colour_lanes_.reserve(gaussians_.size() * kColourStride);
   coloured_.resize(gaussians_.size(), 0);
   // Cells: the Gaussians of one cell are consecutive.
   std::size_t cells = 0;
@@ -177,17 +223,20 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
       lambda_max = 0.0;
     }
     ++range->count;
-    const Extent e = append_component(g.mean, g.covariance, spatial_floor, ratio, spatial_lanes_);
+    const Measured measured{g.extent_low, g.extent_high, g.box_low, g.box_high};
+    const Extent e =
+        append_component(g.mean, g.covariance, spatial_floor, ratio, &measured, spatial_lanes_);
     const Eigen::Vector3d m = g.mean.cast<double>();
-    box.extend(m - e.half_size);
-    box.extend(m + e.half_size);
+    box.extend(m + e.low);
+    box.extend(m + e.high);
     lambda_max = std::max(lambda_max, e.lambda_max);
     if (g.has_colour()) {
-      append_component(g.colour_mean, g.colour_covariance, colour_floor, ratio, colour_lanes_);
+      append_component(g.colour_mean, g.colour_covariance, colour_floor, ratio, nullptr,
+                       colour_lanes_);
       coloured_[i] = 1;
       has_colour_ = true;
     } else {
-      colour_lanes_.insert(colour_lanes_.end(), kStride, 0.0F);
+      colour_lanes_.insert(colour_lanes_.end(), kColourStride, 0.0F);
     }
   }
   if (range != nullptr) close_cell();
@@ -236,9 +285,74 @@ EIGEN_STRONG_INLINE Packet term(const float* c, std::size_t k, const Packet& dx,
                ei::pmul(at(c, kAxes + 3 * k + 2), dz));
   Packet u = y;
   if constexpr (kSupport) {
-    u = ei::pmax(ei::psub(ei::psub(ei::pabs(y), at(c, kHalfWidth + k)), margin), ei::pzero(y));
+    const Packet beyond = ei::pmax(ei::psub(y, at(c, kHigh + k)), ei::psub(at(c, kLow + k), y));
+    u = ei::pmax(ei::psub(beyond, margin), ei::pzero(y));
   }
   return ei::pmul(ei::pmul(u, u), at(c, kInvLambda + k));
+}
+
+// With kSupport, the spatial d^2 is also at least that of the part of the offset outside
+// the box around the Gaussian's points (kPointsLow..kPointsHigh, widened by `margin`), taken
+// along the largest principal axis (1 / lambda_max): that part is no longer than the
+// offset from the point to the support, whose d^2 is at least its length^2 / lambda_max.
+// So d^2 = max(support along the principal axes, this) stays a lower bound of the
+// distance to where the reference had points, exact where the principal box is the
+// tighter, and a square patch whose principal axes came out at 45 deg (equal in-plane
+// eigenvalues) still ends at its edges.
+template <bool kSupport>
+EIGEN_STRONG_INLINE Packet box_term(const float* c, const Packet& dx, const Packet& dy,
+                                    const Packet& dz, const Packet& margin) {
+  if constexpr (!kSupport) {
+    return ei::pzero(dx);
+  } else {
+    const auto outside = [&](const Packet& d, std::size_t axis) {
+      const Packet beyond =
+          ei::pmax(ei::psub(d, at(c, kPointsHigh + axis)), ei::psub(at(c, kPointsLow + axis), d));
+      const Packet e = ei::pmax(ei::psub(beyond, margin), ei::pzero(d));
+      return ei::pmul(e, e);
+    };
+    return ei::pmul(ei::padd(ei::padd(outside(dx, 0), outside(dy, 1)), outside(dz, 2)),
+                    at(c, kInvLambda + 2));
+  }
+}
+
+// The colour d^2 (Eq. 7). With kSupport, of the part of the offset outside the ellipsoid
+// through the corners of the box of half-widths (second-moment half-width + `margin`)
+// along the principal axes, i.e. of semi-axes sqrt(3) times those: along the ray from
+// the mean, the offset y is inside for r = |y / semi-axes| <= 1 and otherwise (1 - 1/r)
+// of it lies outside, whose d^2 is (1 - 1/r)^2 y^T C^-1 y. Unlike the box, the ellipsoid
+// does not depend on the basis where eigenvalues are equal (a colour covariance raised to
+// the floor, 9 I, has arbitrary axes), and it holds every colour the box held.
+template <bool kSupport>
+EIGEN_STRONG_INLINE Packet colour_distance(const float* c, const Packet& dr, const Packet& dg,
+                                           const Packet& db, const Packet& margin) {
+  Packet m2 = ei::pzero(dr);
+  Packet r2 = ei::pzero(dr);
+  for (std::size_t k = 0; k < 3; ++k) {
+    const Packet y = ei::padd(
+        ei::padd(ei::pmul(at(c, kAxes + 3 * k), dr), ei::pmul(at(c, kAxes + 3 * k + 1), dg)),
+        ei::pmul(at(c, kAxes + 3 * k + 2), db));
+    const Packet y2 = ei::pmul(y, y);
+    m2 = ei::padd(m2, ei::pmul(y2, at(c, kInvLambda + k)));
+    if constexpr (kSupport) {
+      // A semi-axis of 0 (no extent, no tolerance) leaves only the mean; 1e-6 RGB units
+      // keep (y / a)^2 finite for any colour offset (<= 255 * sqrt(3)).
+      const Packet a = ei::pmax(ei::pmul(ei::padd(at(c, kHigh + k), margin),
+                                         ei::pset1<Packet>(std::numbers::sqrt3_v<float>)),
+                                ei::pset1<Packet>(1e-6F));
+      const Packet q = ei::pdiv(y, a);
+      r2 = ei::padd(r2, ei::pmul(q, q));
+    }
+  }
+  if constexpr (!kSupport) {
+    return m2;
+  } else {
+    // Inside (r <= 1) the factor is 0; r^2 is raised to 1 there, so that the square root
+    // never sees 0 (Eigen's fast psqrt is x * rsqrt(x)).
+    const Packet one = ei::pset1<Packet>(1.0F);
+    const Packet f = ei::psub(one, ei::pdiv(one, ei::psqrt(ei::pmax(r2, one))));
+    return ei::pmul(ei::pmul(f, f), m2);
+  }
 }
 
 // Score = 1 - exp(-d^2) (Eq. 6 as printed is the likelihood of being explained); 1 for
@@ -450,6 +564,7 @@ void ColourNdt::score_batch(Batch& batch, Candidates& cand, float tolerance) con
       ds = ei::padd(ds, term<kSupport>(s, 1, dx, dy, dz, ms));
       if (!ei::predux_any(ei::pcmp_lt(ds, bound))) continue;
       ds = ei::padd(ds, term<kSupport>(s, 0, dx, dy, dz, ms));
+      ds = ei::pmax(ds, box_term<kSupport>(s, dx, dy, dz, ms));
       best_spatial = ei::pmin(best_spatial, ds);
       // Colour only where it can win: d_c^2 >= 0, so d_s^2 alone must beat the best sum.
       if (!any_colour || coloured_[j] == 0) {
@@ -457,13 +572,11 @@ void ColourNdt::score_batch(Batch& batch, Candidates& cand, float tolerance) con
         continue;
       }
       if (!ei::predux_any(ei::pand(want, ei::pcmp_lt(ds, best_joint)))) continue;
-      const float* c = colour_lanes_.data() + j * kStride;
+      const float* c = colour_lanes_.data() + j * kColourStride;
       const Packet dr = ei::psub(r, at(c, kMean));
       const Packet dg = ei::psub(g, at(c, kMean + 1));
       const Packet db = ei::psub(b, at(c, kMean + 2));
-      const Packet dc = ei::padd(
-          ei::padd(term<kSupport>(c, 2, dr, dg, db, mc), term<kSupport>(c, 1, dr, dg, db, mc)),
-          term<kSupport>(c, 0, dr, dg, db, mc));
+      const Packet dc = colour_distance<kSupport>(c, dr, dg, db, mc);
       const Packet joint = ei::padd(ds, dc);
       const Packet better = ei::pand(want, ei::pcmp_lt(joint, best_joint));
       best_joint = ei::pselect(better, joint, best_joint);

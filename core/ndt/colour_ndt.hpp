@@ -25,15 +25,36 @@ namespace patrol {
 
 /// One Gaussian of the model: a cell, or a sub-cell left by adaptive splitting.
 struct NdtGaussian {
-  CellIndex cell;                        ///< the grid cell it lies in
-  std::uint32_t point_count = 0;         ///< points it was fitted to (Eq. 2, 3)
-  Eigen::Vector3f mean;                  ///< metres, model frame (Eq. 2)
-  Eigen::Matrix3f covariance;            ///< m^2, unbiased (Eq. 3), regularised
+  CellIndex cell;                 ///< the grid cell it lies in
+  std::uint32_t point_count = 0;  ///< points it was fitted to (Eq. 2, 3)
+  Eigen::Vector3f mean;           ///< metres, model frame (Eq. 2)
+  Eigen::Matrix3f covariance;     ///< m^2, unbiased (Eq. 3), regularised
+  /// Where the reference had points (ScoreDistance::kOutsideSupport), metres, relative
+  /// to `mean`: along the principal axes of `covariance` as principal_axes() gives them
+  /// (ascending eigenvalues), the smallest and largest projection of the Gaussian's own
+  /// points (extent_low <= 0 <= extent_high) ...
+  Eigen::Vector3f extent_low = Eigen::Vector3f::Zero();
+  Eigen::Vector3f extent_high = Eigen::Vector3f::Zero();
+  /// ... and along the model's x, y, z axes, the box around them (box_low <= 0 <= box_high).
+  Eigen::Vector3f box_low = Eigen::Vector3f::Zero();
+  Eigen::Vector3f box_high = Eigen::Vector3f::Zero();
   std::uint32_t colour_point_count = 0;  ///< coloured points among them; 0: no colour
   Eigen::Vector3f colour_mean;           ///< RGB 0..255, normalised colours (Sec. IV-B)
   Eigen::Matrix3f colour_covariance;     ///< RGB^2, unbiased, regularised
   bool has_colour() const { return colour_point_count > 0; }
 };
+
+/// The principal axes of a (spatial or colour) covariance: the eigenvalues in ascending
+/// order and the unit eigenvectors as the columns of `axes`, in that order.
+struct PrincipalAxes {
+  Eigen::Vector3d lambda;
+  Eigen::Matrix3d axes;
+};
+/// The one decomposition the build measures a Gaussian's extents along and the query
+/// scores along. Where eigenvalues are (nearly) equal the eigenvectors are arbitrary, so
+/// both must take them from here, from the same stored covariance: then they are the same
+/// bits.
+PrincipalAxes principal_axes(const Eigen::Matrix3f& covariance);
 
 /// What a score means for one point.
 enum class ScoreStatus : std::uint8_t {
@@ -79,7 +100,7 @@ class NdtFormatError : public std::runtime_error {
 class ColourNdt {
  public:
   /// The byte format version serialise() writes and deserialise() reads.
-  static constexpr std::uint32_t kFormatVersion = 2;
+  static constexpr std::uint32_t kFormatVersion = 3;
 
   ColourNdt() : ColourNdt(NdtParams{}, {}) {}
 

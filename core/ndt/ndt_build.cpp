@@ -153,9 +153,6 @@ class CellFitter {
              std::vector<NdtGaussian>& out, NdtBuildStats& stats)
       : cloud_(cloud), params_(params), use_colour_(use_colour), out_(out), stats_(stats) {}
 
-  // Whether a (sub-)cell with these moments wants a split (then fit() needs its points).
-  bool splits(const Moments& m) const { return wants_spatial_split(m) || wants_colour_split(m); }
-
   // Fits the points order[begin, end) of `cell`, whose sums are `t`, splitting recursively.
   void fit(std::uint32_t* begin, std::uint32_t* end, const CellIndex& cell,
            const Eigen::Vector3d& corner, const Sums& t, std::uint32_t depth) {
@@ -194,17 +191,20 @@ class CellFitter {
         return;
       }
     }
-    emit(m, cell);
+    emit(begin, end, m, cell);
   }
 
-  // The Gaussian of moments `m`, regularised.
-  void emit(const Moments& m, const CellIndex& cell) {
+  // The Gaussian of moments `m` of the points order[begin, end), regularised, with the
+  // extents of its points.
+  void emit(const std::uint32_t* begin, const std::uint32_t* end, const Moments& m,
+            const CellIndex& cell) {
     NdtGaussian g;
     g.cell = cell;
     g.point_count = static_cast<std::uint32_t>(m.count);
     g.mean = m.mean.cast<float>();
     g.covariance = regularise(m.cov, params_.spatial_noise_sigma * params_.spatial_noise_sigma,
                               params_.max_eigenvalue_ratio);
+    measure_extents(begin, end, g);
     if (use_colour_ && m.colour_count >= params_.min_points) {
       g.colour_point_count = static_cast<std::uint32_t>(m.colour_count);
       g.colour_mean = m.colour_mean.cast<float>();
@@ -221,6 +221,47 @@ class CellFitter {
   }
 
  private:
+  // Where the reference had points (ScoreDistance::kOutsideSupport): the smallest and
+  // largest offset of the Gaussian's points from its stored mean, along the principal
+  // axes of its stored covariance (principal_axes(), which the query decomposes the same
+  // bits with, so the axes are the query's even where eigenvalues are equal) and along
+  // x, y, z. Rounded to float outwards.
+  void measure_extents(const std::uint32_t* begin, const std::uint32_t* end, NdtGaussian& g) const {
+    const PrincipalAxes pa = principal_axes(g.covariance);
+    const Eigen::Matrix3d to_axes = pa.axes.transpose();
+    const Eigen::Vector3d mean = g.mean.cast<double>();
+    Eigen::Vector3d lo = Eigen::Vector3d::Zero();
+    Eigen::Vector3d hi = Eigen::Vector3d::Zero();
+    Eigen::Vector3d box_lo = Eigen::Vector3d::Zero();
+    Eigen::Vector3d box_hi = Eigen::Vector3d::Zero();
+    for (const std::uint32_t* it = begin; it != end; ++it) {
+      const Eigen::Vector3d d = cloud_.positions[*it].cast<double>() - mean;
+      const Eigen::Vector3d y = to_axes * d;
+      lo = lo.cwiseMin(y);
+      hi = hi.cwiseMax(y);
+      box_lo = box_lo.cwiseMin(d);
+      box_hi = box_hi.cwiseMax(d);
+    }
+    const auto down = [](const Eigen::Vector3d& v) {
+      Eigen::Vector3f f = v.cast<float>();
+      for (int k = 0; k < 3; ++k) {
+        if (static_cast<double>(f[k]) > v[k]) f[k] = std::nextafter(f[k], -1.0F);
+      }
+      return f;
+    };
+    const auto up = [](const Eigen::Vector3d& v) {
+      Eigen::Vector3f f = v.cast<float>();
+      for (int k = 0; k < 3; ++k) {
+        if (static_cast<double>(f[k]) < v[k]) f[k] = std::nextafter(f[k], 1.0F);
+      }
+      return f;
+    };
+    g.extent_low = down(lo);
+    g.extent_high = up(hi);
+    g.box_low = down(box_lo);
+    g.box_high = up(box_hi);
+  }
+
   bool wants_spatial_split(const Moments& m) const {
     return params_.split && volume(m.cov, params_.split_criterion) > params_.split_threshold;
   }
@@ -498,29 +539,20 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
     return ndt_detail::pack(cells[a]) < ndt_detail::pack(cells[b]);
   });
 
-  // Cells with at least min_points get Gaussians (Sec. IV). Most need no split: their
-  // Gaussian comes from the sums. The points of those that split are gathered, each
-  // cell's together and in cloud order, for the recursion.
+  // Cells with at least min_points get Gaussians (Sec. IV). Their points are gathered,
+  // each cell's together and in cloud order: for the recursion of those that split, and
+  // for every Gaussian's extents (CellFitter::measure_extents).
   std::vector<std::size_t> gathered_at(cells.size(), kNotGathered);
   std::vector<std::uint32_t> model_cells;
   std::size_t gathered = 0;
-  {
-    std::vector<NdtGaussian> unused;
-    NdtBuildStats unused_stats;
-    const CellFitter probe(cloud, params, use_colour, unused, unused_stats);
-    for (std::uint32_t id : by_key) {
-      if (sums[id].position.n < params.min_points) {
-        ++stats.sparse_cells;
-        continue;
-      }
-      model_cells.push_back(id);
-      // Not kept: the tasks recompute them (a few divisions) cheaper than a table of
-      // them costs in page faults.
-      if (probe.splits(moments_of(sums[id], corners[id]))) {
-        gathered_at[id] = gathered;
-        gathered += static_cast<std::size_t>(sums[id].position.n);
-      }
+  for (std::uint32_t id : by_key) {
+    if (sums[id].position.n < params.min_points) {
+      ++stats.sparse_cells;
+      continue;
     }
+    model_cells.push_back(id);
+    gathered_at[id] = gathered;
+    gathered += static_cast<std::size_t>(sums[id].position.n);
   }
   stats.model_cells = model_cells.size();
   // Indices, not copies of the points: fresh memory costs page faults, and these cells'
@@ -566,12 +598,8 @@ NdtBuildResult build_colour_ndt(const PointCloud& cloud, const NdtParams& params
     CellFitter fitter(cloud, params, use_colour, task_gaussians[t], task_stats[t]);
     for (std::size_t k = task_start[t]; k < task_start[t + 1]; ++k) {
       const std::uint32_t id = model_cells[k];
-      if (gathered_at[id] == kNotGathered) {
-        fitter.emit(moments_of(sums[id], corners[id]), cells[id]);
-      } else {
-        std::uint32_t* begin = order.get() + gathered_at[id];
-        fitter.fit(begin, begin + sums[id].position.n, cells[id], corners[id], sums[id], 0);
-      }
+      std::uint32_t* begin = order.get() + gathered_at[id];
+      fitter.fit(begin, begin + sums[id].position.n, cells[id], corners[id], sums[id], 0);
     }
   });
   std::vector<NdtGaussian> gaussians;

@@ -122,6 +122,10 @@ std::vector<std::uint8_t> ColourNdt::serialise() const {
     w.u32(g.point_count);
     w.vec(g.mean);
     w.sym(g.covariance);
+    w.vec(g.extent_low);
+    w.vec(g.extent_high);
+    w.vec(g.box_low);
+    w.vec(g.box_high);
     w.u32(g.colour_point_count);
     if (g.has_colour()) {
       w.vec(g.colour_mean);
@@ -193,7 +197,7 @@ ColourNdt ColourNdt::deserialise(std::span<const std::uint8_t> bytes) {
   }
 
   const std::uint64_t n = r.u64();
-  constexpr std::size_t kMinRecord = 3 * 4 + 4 + 9 * 4 + 4;  // without colour
+  constexpr std::size_t kMinRecord = 3 * 4 + 4 + 21 * 4 + 4;  // without colour
   if (n > r.remaining() / kMinRecord) invalid("Gaussian count exceeds the payload");
   std::vector<NdtGaussian> gaussians(static_cast<std::size_t>(n));
   for (std::size_t i = 0; i < gaussians.size(); ++i) {
@@ -202,6 +206,10 @@ ColourNdt ColourNdt::deserialise(std::span<const std::uint8_t> bytes) {
     g.point_count = r.u32();
     g.mean = r.vec();
     g.covariance = r.sym();
+    g.extent_low = r.vec();
+    g.extent_high = r.vec();
+    g.box_low = r.vec();
+    g.box_high = r.vec();
     g.colour_point_count = r.u32();
     if (g.has_colour()) {
       g.colour_mean = r.vec();
@@ -220,6 +228,13 @@ ColourNdt ColourNdt::deserialise(std::span<const std::uint8_t> bytes) {
     }
     if (!g.mean.allFinite() || !positive_definite(g.covariance)) {
       invalid(which + "mean not finite or covariance not positive definite");
+    }
+    const auto spans_mean = [](const Eigen::Vector3f& low, const Eigen::Vector3f& high) {
+      return low.allFinite() && high.allFinite() && (low.array() <= 0.0F).all() &&
+             (high.array() >= 0.0F).all();
+    };
+    if (!spans_mean(g.extent_low, g.extent_high) || !spans_mean(g.box_low, g.box_high)) {
+      invalid(which + "extents not finite or not around the mean");
     }
     if (g.has_colour() && (!g.colour_mean.allFinite() || !positive_definite(g.colour_covariance))) {
       invalid(which + "colour mean not finite or colour covariance not positive definite");

@@ -202,6 +202,131 @@ TEST(NdtQuery, NoisyResamplingOfAnUnchangedWallScoresLow) {
   EXPECT_GT(without[2], 0.4);
 }
 
+TEST(NdtQuery, SupportOfARectangleEndsAtItsEdge) {
+  // A 0.3 x 0.45 m rectangle (the floor at z = 0.25 between x = 0.05 and 0.35) inside
+  // one 0.5 m cell, 3 mm noise. Its support is where the reference had points: it ends
+  // at x = 0.35, plus the 2-sigma tolerance (2 cm). The second-moment width sqrt(6) s,
+  // s = 0.3 / sqrt(12), would end 6.2 cm past the edge (8.2 cm with the tolerance).
+  std::mt19937 rng(17);
+  PointCloud cloud;
+  add_patch(cloud, rng, 3000, {0.05, 0.025, 0.25}, {0.3, 0, 0}, {0, 0.45, 0}, 0.003, solid(kGrey));
+  const NdtBuildResult r = build_colour_ndt(cloud);
+  ASSERT_EQ(r.stats.gaussians, 1U);
+  const NdtGaussian& g = r.model.gaussians()[0];
+  // The measured box ends at the edge within the sampling gap (0.3 m / 3000 points,
+  // ~0.1 mm expected; 1 mm allowed) and, across, within the noise (3 mm, <= 4 sigma).
+  EXPECT_NEAR(g.mean.x() + g.box_high.x(), 0.35F, 1e-3F);
+  EXPECT_NEAR(g.mean.x() + g.box_low.x(), 0.05F, 1e-3F);
+  EXPECT_LT(g.box_high.z(), 0.013F);
+  const NdtQueryParams own{NeighbourCandidates::kOwnCell, ScoreDistance::kOutsideSupport};
+  const auto score_at = [&](double x) {
+    return static_cast<double>(
+        r.model.score({static_cast<float>(x), 0.25F, g.mean.z()}, &kGrey, own).spatial);
+  };
+  // Inside the support and the tolerance: exactly explained.
+  EXPECT_EQ(score_at(0.20), 0.0);
+  EXPECT_EQ(score_at(0.35 + 0.019), 0.0);
+  // 1 cm past the tolerance, no longer.
+  EXPECT_GT(score_at(0.35 + 0.03), 0.0);
+  // 3 cm past it, d^2 is that of the excess along the rectangle's x axis, s^2 = 0.3^2 /
+  // 12 (taken from the fitted covariance): 1 - exp(-0.03^2 / s^2) = 0.11, if its principal
+  // axes were exactly x and y. Sampling turns them by a degree or two, and the box along
+  // them then reaches up to ~0.45/2 sin(2 deg) = 8 mm past the edge's middle; the box
+  // along x, y, z still ends there, and bounds d^2 below by 0.03^2 / lambda_max
+  // (lambda_max = 0.45^2 / 12): 0.052. 5% for the fitted variances (3000 points).
+  const double s2x = static_cast<double>(g.covariance(0, 0));
+  const double s2y = static_cast<double>(g.covariance(1, 1));
+  const double beyond = 0.03;
+  const double s = score_at(0.35 + 0.02 + beyond);
+  EXPECT_GT(s, 0.95 * (1.0 - std::exp(-beyond * beyond / s2y)));
+  EXPECT_LT(s, 1.05 * (1.0 - std::exp(-beyond * beyond / s2x)));
+  // The second-moment width would have explained it: 5 cm past the edge is inside it.
+  EXPECT_LT(0.35 + 0.05, static_cast<double>(g.mean.x()) + std::sqrt(6.0 * (s2x - 1e-4)));
+}
+
+TEST(NdtQuery, SquarePatchEndsAtItsEdgesWhateverItsAxes) {
+  // A 0.3 m square in a cell (x, y from 0.1 to 0.4): its two in-plane eigenvalues are
+  // equal up to sampling, so its in-plane principal axes are arbitrary, and a box along
+  // axes at 45 deg would reach 2x its half-width past the middle of an edge. The box
+  // around the points along x, y, z bounds the support too.
+  std::mt19937 rng(18);
+  PointCloud cloud;
+  add_patch(cloud, rng, 4000, {0.1, 0.1, 0.25}, {0.3, 0, 0}, {0, 0.3, 0}, 0.003, solid(kGrey));
+  const NdtBuildResult r = build_colour_ndt(cloud);
+  ASSERT_EQ(r.stats.gaussians, 1U);
+  const NdtGaussian& g = r.model.gaussians()[0];
+  const NdtQueryParams own{NeighbourCandidates::kOwnCell, ScoreDistance::kOutsideSupport};
+  // 9 cm past the middle of each edge (7 cm past the tolerance), in the own cell: at
+  // least the d^2 of those 7 cm along the largest in-plane variance (0.3^2 / 12):
+  // 1 - exp(-0.653) = 0.48; 0.05 allowed for the fitted variance (4000 points).
+  const double floor_score = 1.0 - std::exp(-0.07 * 0.07 / (0.3 * 0.3 / 12.0));
+  for (const Eigen::Vector3f& p :
+       {Eigen::Vector3f(0.49F, 0.25F, g.mean.z()), Eigen::Vector3f(0.01F, 0.25F, g.mean.z()),
+        Eigen::Vector3f(0.25F, 0.49F, g.mean.z()), Eigen::Vector3f(0.25F, 0.01F, g.mean.z())}) {
+    EXPECT_GT(static_cast<double>(r.model.score(p, &kGrey, own).spatial), floor_score - 0.05)
+        << p.transpose();
+  }
+  // On the square, corners included, explained.
+  EXPECT_EQ(r.model.score({0.11F, 0.39F, g.mean.z()}, &kGrey, own).spatial, 0.0F);
+  EXPECT_EQ(r.model.score({0.39F, 0.39F, g.mean.z()}, &kGrey, own).spatial, 0.0F);
+}
+
+// A Gaussian whose colour covariance is R diag(9 - 1e-4, 9 - 2e-4, 9 - 3e-4) R^T: what a
+// covariance raised to the floor (3 RGB units, 9 I) is, with its axes pinned to R's
+// columns (the eigenvalues differ by 1e-4, far above float rounding) and, below the
+// floor, no extent of its own.
+ColourNdt isotropic_colour_model(const Eigen::Matrix3f& rotation) {
+  NdtGaussian g;
+  g.cell = {0, 0, 0};
+  g.point_count = 100;
+  g.mean = Eigen::Vector3f(0.25F, 0.25F, 0.25F);
+  g.covariance = Eigen::Matrix3f::Identity() * 1e-4F;
+  g.colour_point_count = 100;
+  g.colour_mean = Eigen::Vector3f(128, 128, 128);
+  g.colour_covariance =
+      rotation * Eigen::Vector3f(8.9999F, 8.9998F, 8.9997F).asDiagonal() * rotation.transpose();
+  return ColourNdt(NdtParams{}, {g});
+}
+
+TEST(NdtQuery, ColourScoreOfAnIsotropicGaussianDoesNotDependOnItsBasis) {
+  // The colour support of an isotropic Gaussian is a sphere of radius sqrt(3) x 2 floor
+  // sigmas = 10.39 units (through the corners of the old per-axis box): a colour off the
+  // mean by `off` scores 1 - exp(-(off - 10.39)^2 / 9) whatever its eigenbasis. The box
+  // along the axes made that depend on the basis: 8 units off along an axis scored 0.36,
+  // along a diagonal 0.
+  const Eigen::Matrix3f a = Eigen::Matrix3f::Identity();
+  const Eigen::Matrix3f b =
+      (Eigen::AngleAxisf(0.7F, Eigen::Vector3f(1, 2, 3).normalized())).toRotationMatrix();
+  const ColourNdt in_a = isotropic_colour_model(a);
+  const ColourNdt in_b = isotropic_colour_model(b);
+  // The two models really have different axes.
+  const Eigen::Matrix3d axes_a = principal_axes(in_a.gaussians()[0].colour_covariance).axes;
+  const Eigen::Matrix3d axes_b = principal_axes(in_b.gaussians()[0].colour_covariance).axes;
+  ASSERT_LT(std::abs(axes_a.col(0).dot(axes_b.col(0))), 0.99);
+  const Eigen::Vector3f p = in_a.gaussians()[0].mean;
+  const double radius = std::sqrt(3.0) * 6.0;
+  for (const Eigen::Vector3f& dir :
+       {Eigen::Vector3f(1, 0, 0), Eigen::Vector3f(1, 1, 1).normalized(),
+        Eigen::Vector3f(-2, 1, 0.5).normalized(), Eigen::Vector3f(b.col(1))}) {
+    for (float length : {8.0F, 13.0F, 20.0F}) {
+      const Eigen::Vector3f c = Eigen::Vector3f(128, 128, 128) + length * dir;
+      // Rgb is 8 bits: the expectation takes the offset the rounding left.
+      const Rgb rgb{static_cast<std::uint8_t>(std::lround(c.x())),
+                    static_cast<std::uint8_t>(std::lround(c.y())),
+                    static_cast<std::uint8_t>(std::lround(c.z()))};
+      const double off =
+          (Eigen::Vector3d(rgb.r, rgb.g, rgb.b) - Eigen::Vector3d(128, 128, 128)).norm();
+      const double want =
+          off > radius ? 1.0 - std::exp(-(off - radius) * (off - radius) / 9.0) : 0.0;
+      const auto sa = static_cast<double>(in_a.score(p, &rgb).colour);
+      const auto sb = static_cast<double>(in_b.score(p, &rgb).colour);
+      // Float tables, eigenvalues 1e-5 apart relative: 1e-4.
+      EXPECT_NEAR(sa, sb, 1e-4) << dir.transpose() << " x " << length;
+      EXPECT_NEAR(sa, want, 1e-4) << dir.transpose() << " x " << length;
+    }
+  }
+}
+
 TEST(NdtQuery, RangesAndSinglePointsAgreeWithTheWholeCloud) {
   std::mt19937 rng(15);
   PointCloud cloud = floor_cloud(rng);

@@ -4,7 +4,6 @@
 
 #include <gtest/gtest.h>
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -21,28 +20,75 @@ namespace {
 
 using ndt_test::add_patch;
 
-// d^2 of `x` to one side of a Gaussian, as ScoreDistance defines it, in double.
-double distance2(const Eigen::Vector3d& x, const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
-                 double floor_sigma, const NdtParams& p, ScoreDistance distance) {
-  // The principal axes by the same closed form as the model's: where eigenvalues are
-  // (nearly) equal, e.g. a colour covariance raised to the floor, the axes are arbitrary,
-  // and the support (a box along them) with them. Only the arithmetic after it differs.
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-  es.computeDirect(cov.cast<double>());
-  const Eigen::Vector3d lambda = es.eigenvalues();
-  const Eigen::Vector3d y = es.eigenvectors().transpose() * (x - mean.cast<double>());
+// The principal axes by the same decomposition as the model's (principal_axes): where
+// eigenvalues are (nearly) equal, e.g. a colour covariance raised to the floor, the axes
+// are arbitrary, and the spatial support (a box along them) with them. Only the
+// arithmetic after it differs.
+struct Axes {
+  Eigen::Vector3d lambda;
+  Eigen::Matrix3d to_axes;  // rows: the principal axes
+  Eigen::Vector3d w;        // the second-moment half-width sqrt(6 (lambda - raised))
+};
+Axes axes_of(const Eigen::Matrix3f& cov, double floor_sigma, const NdtParams& p) {
+  const PrincipalAxes pa = principal_axes(cov);
   const double raised =
-      std::max(floor_sigma * floor_sigma, lambda.maxCoeff() / p.max_eigenvalue_ratio);
+      std::max(floor_sigma * floor_sigma, pa.lambda.maxCoeff() / p.max_eigenvalue_ratio);
+  Axes a{pa.lambda, pa.axes.transpose(), Eigen::Vector3d::Zero()};
+  for (int k = 0; k < 3; ++k) a.w[k] = std::sqrt(6.0 * std::max(pa.lambda[k] - raised, 0.0));
+  return a;
+}
+
+// Spatial d^2 of `x` to a Gaussian, as ScoreDistance defines it, in double: with the
+// support, the larger of the part beyond the measured extents (within the second-moment
+// width) along the principal axes and the part beyond the box around the points along
+// the largest axis.
+double spatial_distance2(const Eigen::Vector3d& x, const NdtGaussian& g, const NdtParams& p,
+                         ScoreDistance distance) {
+  const Axes a = axes_of(g.covariance, p.spatial_noise_sigma, p);
+  const Eigen::Vector3d d = x - g.mean.cast<double>();
+  const Eigen::Vector3d y = a.to_axes * d;
+  const double margin = p.query.support_tolerance * p.spatial_noise_sigma;
   double d2 = 0.0;
   for (int k = 0; k < 3; ++k) {
     double u = y[k];
     if (distance == ScoreDistance::kOutsideSupport) {
-      const double half_width = std::sqrt(6.0 * std::max(lambda[k] - raised, 0.0));
-      u = std::max(std::abs(y[k]) - half_width - p.query.support_tolerance * floor_sigma, 0.0);
+      const double lo = std::max(static_cast<double>(g.extent_low[k]), -a.w[k]);
+      const double hi = std::min(static_cast<double>(g.extent_high[k]), a.w[k]);
+      u = std::max(std::max(y[k] - hi, lo - y[k]) - margin, 0.0);
     }
-    d2 += u * u / lambda[k];
+    d2 += u * u / a.lambda[k];
+  }
+  if (distance == ScoreDistance::kOutsideSupport) {
+    double e2 = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double beyond = std::max(d[k] - static_cast<double>(g.box_high[k]),
+                                     static_cast<double>(g.box_low[k]) - d[k]);
+      const double e = std::max(beyond - margin, 0.0);
+      e2 += e * e;
+    }
+    d2 = std::max(d2, e2 / a.lambda[2]);
   }
   return d2;
+}
+
+// Colour d^2 (Eq. 7): with the support, of the part of the offset outside the ellipsoid
+// of semi-axes sqrt(3) (w + margin), along the ray from the mean.
+double colour_distance2(const Eigen::Vector3d& x, const NdtGaussian& g, const NdtParams& p,
+                        ScoreDistance distance) {
+  const Axes a = axes_of(g.colour_covariance, p.colour_noise_sigma, p);
+  const Eigen::Vector3d y = a.to_axes * (x - g.colour_mean.cast<double>());
+  double m2 = 0.0;
+  double r2 = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    m2 += y[k] * y[k] / a.lambda[k];
+    const double semi =
+        std::sqrt(3.0) * (a.w[k] + p.query.support_tolerance * p.colour_noise_sigma);
+    r2 += semi > 0.0 ? y[k] * y[k] / (semi * semi) : (y[k] == 0.0 ? 0.0 : 1e30);
+  }
+  if (distance != ScoreDistance::kOutsideSupport) return m2;
+  if (r2 <= 1.0) return 0.0;
+  const double f = 1.0 - 1.0 / std::sqrt(r2);
+  return f * f * m2;
 }
 
 struct Reference {
@@ -73,13 +119,11 @@ Reference reference(const ColourNdt& m, const Eigen::Vector3f& p, const Rgb* c,
           if (!towards(dx, frac.x()) || !towards(dy, frac.y()) || !towards(dz, frac.z())) continue;
         }
         for (const NdtGaussian& g : m.gaussians_in({cell.x + dx, cell.y + dy, cell.z + dz})) {
-          const double ds = distance2(p.cast<double>(), g.mean, g.covariance,
-                                      params.spatial_noise_sigma, params, q.distance);
+          const double ds = spatial_distance2(p.cast<double>(), g, params, q.distance);
           r.spatial_d2 = std::min(r.spatial_d2.value_or(ds), ds);
           if (c != nullptr && g.has_colour()) {
             const double dc =
-                distance2(Eigen::Vector3d(c->r, c->g, c->b), g.colour_mean, g.colour_covariance,
-                          params.colour_noise_sigma, params, q.distance);
+                colour_distance2(Eigen::Vector3d(c->r, c->g, c->b), g, params, q.distance);
             r.joint.emplace_back(ds + dc, dc);
           }
         }

@@ -59,8 +59,13 @@ TEST(NdtSerialisation, RoundTripIsExact) {
   EXPECT_EQ(back.params().query.support_tolerance, 1.5);
   EXPECT_EQ(back.cell_count(), model.cell_count());
   EXPECT_EQ(back.serialise(), bytes);
-  // Compact: header + params + at most 100 bytes per Gaussian.
-  EXPECT_LE(bytes.size(), 100U + 100U * model.gaussians().size());
+  // Compact: header + params + at most 140 bytes per Gaussian (104 without colour, of
+  // which 48 are the extents of its points).
+  EXPECT_LE(bytes.size(), 100U + 140U * model.gaussians().size());
+  for (std::size_t i = 0; i < model.gaussians().size(); ++i) {
+    EXPECT_EQ(back.gaussians()[i].extent_low, model.gaussians()[i].extent_low);
+    EXPECT_EQ(back.gaussians()[i].box_high, model.gaussians()[i].box_high);
+  }
 
   // The scores of the loaded model are bit for bit those of the original.
   std::mt19937 rng(22);
@@ -111,7 +116,9 @@ TEST(NdtSerialisation, RejectsCorruptedBytes) {
   b[0] = 'X';
   EXPECT_EQ(kind_of(b), Kind::kBadMagic);
   b = good;
-  b[4] = 3;  // version 3
+  b[4] = 2;  // version 2: no extents (the model must be built again)
+  EXPECT_EQ(kind_of(b), Kind::kUnsupportedVersion);
+  b[4] = 4;
   EXPECT_EQ(kind_of(b), Kind::kUnsupportedVersion);
   // Any single flipped bit of the payload: CRC-32 detects all of them.
   for (std::size_t at : {std::size_t{20}, good.size() / 2, good.size() - 1}) {
@@ -128,6 +135,13 @@ TEST(NdtSerialisation, RejectsCorruptedBytes) {
   b = good;
   const float minus_one = -1.0F;
   std::memcpy(b.data() + 20 + 107, &minus_one, 4);
+  reseal(b);
+  EXPECT_EQ(kind_of(b), Kind::kInvalid);
+  // The first Gaussian's extent_low.x (payload offset 131: 24 bytes of covariance
+  // after it) set to +1: the support would not hold the mean.
+  b = good;
+  const float plus_one = 1.0F;
+  std::memcpy(b.data() + 20 + 131, &plus_one, 4);
   reseal(b);
   EXPECT_EQ(kind_of(b), Kind::kInvalid);
   // An unknown split criterion (payload offset 13).
