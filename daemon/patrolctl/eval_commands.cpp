@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <set>
@@ -72,6 +73,7 @@ struct PointTruth {
   std::set<int> colour_objects;   ///< objects of colour-only changes
   std::vector<float> spatial_scores, colour_scores;
   std::vector<std::uint8_t> spatial_positive, colour_positive;
+  std::vector<int> spatial_object;  ///< the object of each spatial score (-1: none)
   std::size_t points = 0, unknown = 0, unknown_positive = 0, no_object = 0;
   // Labels as detections: kAppeared for space, kColour for colour.
   std::size_t spatial_tp = 0, spatial_fp = 0, spatial_fn = 0;
@@ -96,6 +98,7 @@ struct PointTruth {
       }
       spatial_scores.push_back(spatial->values[i]);
       spatial_positive.push_back(sp ? 1 : 0);
+      spatial_object.push_back(id);
       const bool flagged_space = d.labels[i] == PointLabel::kAppeared;
       spatial_tp += (sp && flagged_space) ? 1U : 0U;
       spatial_fp += (!sp && flagged_space) ? 1U : 0U;
@@ -110,6 +113,45 @@ struct PointTruth {
     }
   }
 };
+
+// Where the spatial ranking is lost, per object: its points, their mean score, and the
+// share of them on the wrong side of 0.5 and 0.1 (a positive below, a negative above).
+nlohmann::json spatial_by_object(const PointTruth& p, const sim::Scene& scene) {
+  struct Tally {
+    std::size_t n = 0, below_half = 0, below_tenth = 0, above_half = 0, above_tenth = 0;
+    double sum = 0.0;
+    bool positive = false;
+  };
+  std::map<int, Tally> by;
+  for (std::size_t i = 0; i < p.spatial_scores.size(); ++i) {
+    Tally& t = by[p.spatial_object[i]];
+    const double s = static_cast<double>(p.spatial_scores[i]);
+    ++t.n;
+    t.sum += s;
+    t.positive = p.spatial_positive[i] != 0;
+    t.below_half += s < 0.5 ? 1U : 0U;
+    t.below_tenth += s < 0.1 ? 1U : 0U;
+    t.above_half += s >= 0.5 ? 1U : 0U;
+    t.above_tenth += s >= 0.1 ? 1U : 0U;
+  }
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& [id, t] : by) {
+    const auto share = [&t](std::size_t k) {
+      return static_cast<double>(k) / static_cast<double>(t.n);
+    };
+    const std::string name = id >= 0 && static_cast<std::size_t>(id) < scene.object_names.size()
+                                 ? scene.object_names[static_cast<std::size_t>(id)]
+                                 : std::string("(none)");
+    out.push_back({{"object", name},
+                   {"id", id},
+                   {"positive", t.positive},
+                   {"points", t.n},
+                   {"mean_score", t.sum / static_cast<double>(t.n)},
+                   {"wrong_side_of_0.5", share(t.positive ? t.below_half : t.above_half)},
+                   {"wrong_side_of_0.1", share(t.positive ? t.below_tenth : t.above_tenth)}});
+  }
+  return out;
+}
 
 nlohmann::json ranking_json(const RankingScores& r, std::size_t tp, std::size_t fp,
                             std::size_t fn) {
@@ -431,6 +473,7 @@ int eval_scene(const std::vector<std::string>& args) {
       {"regions", regions},
       {"points",
        {{"spatial", ranking_json(spatial, points.spatial_tp, points.spatial_fp, points.spatial_fn)},
+        {"spatial_by_object", spatial_by_object(points, scene)},
         {"colour", ranking_json(colour, points.colour_tp, points.colour_fp, points.colour_fn)}}},
       {"summary", summary},
       {"timing", timing}};
