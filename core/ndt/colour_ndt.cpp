@@ -71,6 +71,7 @@ struct Measured {
   const Eigen::Vector3f& high;
   const Eigen::Vector3f& box_low;
   const Eigen::Vector3f& box_high;
+  float across;
 };
 
 Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
@@ -92,13 +93,18 @@ Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
   // layers t apart, spans t/2 either side. It holds the reference points' own noise too
   // (their extremes reach 3-4 sigma across a wall of thousands of points), which the
   // second-moment width takes off with the floor: each bounds the surface, so the
-  // support is the part inside both. In colour, where no surface has an edge, it is the
-  // second-moment width.
+  // support is the part inside both (and, across, inside the non-Gaussian spread). In colour, where
+  // no surface has an edge, it is the second-moment width.
   Eigen::Vector3d lo = -w;
   Eigen::Vector3d hi = w;
   if (measured != nullptr) {
     lo = lo.cwiseMax(measured->low.cast<double>());
     hi = hi.cwiseMin(measured->high.cast<double>());
+    // Across (the smallest axis), where a surface's spread is range noise and the
+    // scatter between reference scans, not extent: only the part of the spread that is
+    // not Gaussian (NdtGaussian::across_half_width) is.
+    lo[0] = std::max(lo[0], -static_cast<double>(measured->across));
+    hi[0] = std::min(hi[0], static_cast<double>(measured->across));
   }
   std::array<float, kSpatialValues> v{};
   for (int k = 0; k < 3; ++k) {
@@ -223,7 +229,8 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
       lambda_max = 0.0;
     }
     ++range->count;
-    const Measured measured{g.extent_low, g.extent_high, g.box_low, g.box_high};
+    const Measured measured{g.extent_low, g.extent_high, g.box_low, g.box_high,
+                            g.across_half_width};
     const Extent e =
         append_component(g.mean, g.covariance, spatial_floor, ratio, &measured, spatial_lanes_);
     const Eigen::Vector3d m = g.mean.cast<double>();

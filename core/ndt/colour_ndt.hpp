@@ -38,6 +38,12 @@ struct NdtGaussian {
   /// ... and along the model's x, y, z axes, the box around them (box_low <= 0 <= box_high).
   Eigen::Vector3f box_low = Eigen::Vector3f::Zero();
   Eigen::Vector3f box_high = Eigen::Vector3f::Zero();
+  /// Along the smallest principal axis, the half-width of the part of the points' spread
+  /// that is not Gaussian noise, metres: sqrt(3) s with 1.2 s^4 = 3 m2^2 - m4 less two
+  /// standard errors, or 0 (m2, m4: central moments of the projections; a Gaussian has
+  /// m4 = 3 m2^2, a uniform extent of variance s^2 plus Gaussian noise
+  /// m4 = 3 m2^2 - 1.2 s^4). 0 across a single noisy plane, ~t across two planes t apart.
+  float across_half_width = 0.0F;
   std::uint32_t colour_point_count = 0;  ///< coloured points among them; 0: no colour
   Eigen::Vector3f colour_mean;           ///< RGB 0..255, normalised colours (Sec. IV-B)
   Eigen::Matrix3f colour_covariance;     ///< RGB^2, unbiased, regularised

@@ -234,9 +234,22 @@ class CellFitter {
     Eigen::Vector3d hi = Eigen::Vector3d::Zero();
     Eigen::Vector3d box_lo = Eigen::Vector3d::Zero();
     Eigen::Vector3d box_hi = Eigen::Vector3d::Zero();
+    // Central moments along the smallest axis, about the points' own mean along it (the
+    // stored mean is the float rounding of it).
+    double sum = 0.0;
+    for (const std::uint32_t* it = begin; it != end; ++it) {
+      sum += to_axes.row(0).dot(cloud_.positions[*it].cast<double>() - mean);
+    }
+    const double n = static_cast<double>(end - begin);
+    const double centre = sum / n;
+    double m2 = 0.0;
+    double m4 = 0.0;
     for (const std::uint32_t* it = begin; it != end; ++it) {
       const Eigen::Vector3d d = cloud_.positions[*it].cast<double>() - mean;
       const Eigen::Vector3d y = to_axes * d;
+      const double a2 = (y[0] - centre) * (y[0] - centre);
+      m2 += a2;
+      m4 += a2 * a2;
       lo = lo.cwiseMin(y);
       hi = hi.cwiseMax(y);
       box_lo = box_lo.cwiseMin(d);
@@ -256,6 +269,18 @@ class CellFitter {
       }
       return f;
     };
+    m2 /= n;
+    m4 /= n;
+    // The excess kurtosis of a uniform extent is -1.2 (m4 = 1.8 s^4): with Gaussian
+    // noise of any variance added, 3 m2^2 - m4 = 1.2 s^4. Two layers t apart (m4 = s^4)
+    // give a larger estimate than their t/2, never a smaller one. Of pure Gaussian noise
+    // the estimate 3 m2^2 - m4 has the standard error sqrt(24 / n) m2^2, and its fourth
+    // root would make that a sizeable extent (half a sigma at n = 4000): only what
+    // exceeds 2 standard errors is taken as extent, as the query's tolerance takes 2
+    // noise sigmas.
+    const double excess = 3.0 * m2 * m2 - m4 - 2.0 * std::sqrt(24.0 / n) * m2 * m2;
+    const double s4 = std::max(excess, 0.0) / 1.2;
+    g.across_half_width = static_cast<float>(std::sqrt(3.0) * std::sqrt(std::sqrt(s4)));
     g.extent_low = down(lo);
     g.extent_high = up(hi);
     g.box_low = down(box_lo);

@@ -126,6 +126,7 @@ std::vector<std::uint8_t> ColourNdt::serialise() const {
     w.vec(g.extent_high);
     w.vec(g.box_low);
     w.vec(g.box_high);
+    w.f32(g.across_half_width);
     w.u32(g.colour_point_count);
     if (g.has_colour()) {
       w.vec(g.colour_mean);
@@ -197,7 +198,7 @@ ColourNdt ColourNdt::deserialise(std::span<const std::uint8_t> bytes) {
   }
 
   const std::uint64_t n = r.u64();
-  constexpr std::size_t kMinRecord = 3 * 4 + 4 + 21 * 4 + 4;  // without colour
+  constexpr std::size_t kMinRecord = 3 * 4 + 4 + 22 * 4 + 4;  // without colour
   if (n > r.remaining() / kMinRecord) invalid("Gaussian count exceeds the payload");
   std::vector<NdtGaussian> gaussians(static_cast<std::size_t>(n));
   for (std::size_t i = 0; i < gaussians.size(); ++i) {
@@ -210,6 +211,7 @@ ColourNdt ColourNdt::deserialise(std::span<const std::uint8_t> bytes) {
     g.extent_high = r.vec();
     g.box_low = r.vec();
     g.box_high = r.vec();
+    g.across_half_width = r.f32();
     g.colour_point_count = r.u32();
     if (g.has_colour()) {
       g.colour_mean = r.vec();
@@ -233,7 +235,8 @@ ColourNdt ColourNdt::deserialise(std::span<const std::uint8_t> bytes) {
       return low.allFinite() && high.allFinite() && (low.array() <= 0.0F).all() &&
              (high.array() >= 0.0F).all();
     };
-    if (!spans_mean(g.extent_low, g.extent_high) || !spans_mean(g.box_low, g.box_high)) {
+    if (!spans_mean(g.extent_low, g.extent_high) || !spans_mean(g.box_low, g.box_high) ||
+        !(std::isfinite(g.across_half_width) && g.across_half_width >= 0.0F)) {
       invalid(which + "extents not finite or not around the mean");
     }
     if (g.has_colour() && (!g.colour_mean.allFinite() || !positive_definite(g.colour_covariance))) {

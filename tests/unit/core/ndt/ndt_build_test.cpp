@@ -333,6 +333,40 @@ TEST(NdtBuild, UncolouredPointsCountOnlySpatially) {
   EXPECT_EQ(g.colour_point_count, 13U);
 }
 
+TEST(NdtBuild, AcrossHalfWidthIsExtentNotNoise) {
+  // One wall with 1.5 cm of noise (above the 1 cm floor, as range noise plus the scatter
+  // between reference scans give): its spread across is noise, not extent. The second-
+  // moment width sqrt(6 (lambda - floor^2)) made it 2.7 cm thick; the non-Gaussian part
+  // of the spread is 0.
+  std::mt19937 rng(31);
+  PointCloud wall;
+  add_patch(wall, rng, 4000, {0.25, 0.0, 0.0}, {0, 0.5, 0}, {0, 0, 0.5}, 0.015, solid(kGrey));
+  const NdtBuildResult one = build_colour_ndt(wall);
+  ASSERT_EQ(one.model.gaussians().size(), 1U);
+  const NdtGaussian& w = one.model.gaussians()[0];
+  EXPECT_EQ(w.across_half_width, 0.0F);
+  // A point 5 cm in front of it (3 cm past the 2-sigma tolerance) is a change: d^2 =
+  // 0.03^2 / 0.015^2 = 4. The old width explained it up to 4.7 cm.
+  EXPECT_NEAR(one.model.score({0.20F, 0.25F, 0.25F}, &kGrey).spatial, 1.0 - std::exp(-4.0), 0.05);
+  // Two layers 6 cm apart, 3 mm noise (a wall and a board in front of it in one cell):
+  // their extent is real. sqrt(3) s with s = 3 cm estimated from the kurtosis of two
+  // layers (m4 = s^4, taken as a uniform's 1.8 s^4) gives 5.9 cm; the measured extents
+  // (3 cm either side plus the noise) and the second-moment width (7.3 cm) bound it too.
+  PointCloud two;
+  add_patch(two, rng, 3000, {0.22, 0.0, 0.0}, {0, 0.5, 0}, {0, 0, 0.5}, 0.003, solid(kGrey));
+  add_patch(two, rng, 3000, {0.28, 0.0, 0.0}, {0, 0.5, 0}, {0, 0, 0.5}, 0.003, solid(kGrey));
+  NdtParams no_split;
+  no_split.split = false;
+  const NdtBuildResult layers = build_colour_ndt(two, no_split);
+  ASSERT_EQ(layers.model.gaussians().size(), 1U);
+  // 0.5 cm: the standard-error correction and the sampling of 6000 points.
+  EXPECT_NEAR(layers.model.gaussians()[0].across_half_width, 0.059F, 0.005F);
+  // Both layers are explained, and the space between them.
+  for (float x : {0.22F, 0.25F, 0.28F}) {
+    EXPECT_EQ(layers.model.score({x, 0.25F, 0.25F}, &kGrey).spatial, 0.0F) << x;
+  }
+}
+
 TEST(NdtBuild, RejectsNonsenseParameters) {
   NdtParams p;
   p.cell_size = 0.0;

@@ -40,8 +40,8 @@ Axes axes_of(const Eigen::Matrix3f& cov, double floor_sigma, const NdtParams& p)
 
 // Spatial d^2 of `x` to a Gaussian, as ScoreDistance defines it, in double: with the
 // support, the larger of the part beyond the measured extents (within the second-moment
-// width) along the principal axes and the part beyond the box around the points along
-// the largest axis.
+// width and, across, the non-Gaussian spread) along the principal axes and the part beyond the box
+// around the points along the largest axis.
 double spatial_distance2(const Eigen::Vector3d& x, const NdtGaussian& g, const NdtParams& p,
                          ScoreDistance distance) {
   const Axes a = axes_of(g.covariance, p.spatial_noise_sigma, p);
@@ -52,8 +52,9 @@ double spatial_distance2(const Eigen::Vector3d& x, const NdtGaussian& g, const N
   for (int k = 0; k < 3; ++k) {
     double u = y[k];
     if (distance == ScoreDistance::kOutsideSupport) {
-      const double lo = std::max(static_cast<double>(g.extent_low[k]), -a.w[k]);
-      const double hi = std::min(static_cast<double>(g.extent_high[k]), a.w[k]);
+      const double across = k == 0 ? static_cast<double>(g.across_half_width) : a.w[k];
+      const double lo = std::max(static_cast<double>(g.extent_low[k]), -std::min(a.w[k], across));
+      const double hi = std::min(static_cast<double>(g.extent_high[k]), std::min(a.w[k], across));
       u = std::max(std::max(y[k] - hi, lo - y[k]) - margin, 0.0);
     }
     d2 += u * u / a.lambda[k];

@@ -59,12 +59,13 @@ TEST(NdtSerialisation, RoundTripIsExact) {
   EXPECT_EQ(back.params().query.support_tolerance, 1.5);
   EXPECT_EQ(back.cell_count(), model.cell_count());
   EXPECT_EQ(back.serialise(), bytes);
-  // Compact: header + params + at most 140 bytes per Gaussian (104 without colour, of
-  // which 48 are the extents of its points).
-  EXPECT_LE(bytes.size(), 100U + 140U * model.gaussians().size());
+  // Compact: header + params + at most 144 bytes per Gaussian (108 without colour, of
+  // which 52 are the extents of its points).
+  EXPECT_LE(bytes.size(), 100U + 144U * model.gaussians().size());
   for (std::size_t i = 0; i < model.gaussians().size(); ++i) {
     EXPECT_EQ(back.gaussians()[i].extent_low, model.gaussians()[i].extent_low);
     EXPECT_EQ(back.gaussians()[i].box_high, model.gaussians()[i].box_high);
+    EXPECT_EQ(back.gaussians()[i].across_half_width, model.gaussians()[i].across_half_width);
   }
 
   // The scores of the loaded model are bit for bit those of the original.
