@@ -136,9 +136,8 @@ nlohmann::json spatial_by_object(const PointTruth& p, const sim::Scene& scene) {
   }
   nlohmann::json out = nlohmann::json::array();
   for (const auto& [id, t] : by) {
-    const auto share = [&t](std::size_t k) {
-      return static_cast<double>(k) / static_cast<double>(t.n);
-    };
+    const double n = static_cast<double>(t.n);
+    const auto share = [n](std::size_t k) { return static_cast<double>(k) / n; };
     const std::string name = id >= 0 && static_cast<std::size_t>(id) < scene.object_names.size()
                                  ? scene.object_names[static_cast<std::size_t>(id)]
                                  : std::string("(none)");
