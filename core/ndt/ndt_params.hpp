@@ -22,12 +22,14 @@ enum class ScoreDistance : std::uint8_t {
   /// correct points score ~0.95 there and 0.75 on average over a planar cell.
   kMahalanobis = 0,
   /// The Mahalanobis distance of the part of the offset that lies outside the support of
-  /// the Gaussian: along each principal axis, the first sqrt(6 (lambda - floor^2)) (the
-  /// extent of a uniform patch with that variance beyond the sensor-noise floor, widened
-  /// so that any in-plane orientation of the patch is covered) plus
-  /// NdtQueryParams::support_tolerance floor sigmas (the query point's own noise) is
-  /// explained by the model. Across a surface this is Eq. 6 beyond the noise band; along
-  /// it, a point anywhere on the sampled patch is explained.
+  /// the Gaussian, where the reference had points (NdtGaussian::extent_low .. box_high,
+  /// measured at build; docs/ndt.md, Scores): along each principal axis the interval of
+  /// its points' projections, within sqrt(6 (lambda - floor^2)) and, across (the smallest
+  /// axis), within the non-Gaussian part of the spread, and along x, y, z the box around
+  /// its points; plus NdtQueryParams::support_tolerance floor sigmas (the query point's
+  /// own noise). Across a surface this is Eq. 6 beyond the noise band; along it, a point
+  /// anywhere on the sampled patch is explained. In colour the support is the ellipsoid
+  /// through the corners of the box of half-widths sqrt(6 (lambda - floor^2)) + tolerance.
   kOutsideSupport = 1,
 };
 
