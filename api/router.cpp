@@ -58,6 +58,7 @@ ApiError from_storage(const storage::StorageError& e) {
     case K::kNotFound:
       return {http::status::not_found, "not-found", "Not found", e.what()};
     case K::kConstraint:
+    case K::kOutdated:
       return conflict(e.what());
     case K::kBusy:
       return service_unavailable(std::string("the database is busy: ") + e.what(), 1);

@@ -54,6 +54,8 @@ const char* to_string(StorageErrorKind kind) {
       return "constraint";
     case StorageErrorKind::kNotFound:
       return "not_found";
+    case StorageErrorKind::kOutdated:
+      return "outdated";
     case StorageErrorKind::kOther:
       return "other";
   }

@@ -109,6 +109,23 @@ constexpr const char* kHeaderTile =
     "SELECT t.bytes FROM model_tiles t WHERE t.model_id = ? AND t.kind = 'ndt' AND NOT EXISTS "
     "(SELECT 1 FROM model_tile_bounds b WHERE b.id = t.id)";
 
+// One stored NDT tile of model `id`. A tile of an older NDT format is no damage: the model
+// was built by an older patrold and its stored scans can build it again.
+ColourNdt deserialise_tile(std::int64_t id, std::span<const std::uint8_t> bytes) {
+  try {
+    return ColourNdt::deserialise(bytes);
+  } catch (const NdtFormatError& e) {
+    const std::string model = "model " + std::to_string(id);
+    if (e.kind() == NdtFormatError::Kind::kUnsupportedVersion) {
+      throw StorageError(StorageErrorKind::kOutdated,
+                         model + " was built by an older patrold (" + e.what() +
+                             "): build it again from its stored scans (POST /models/" +
+                             std::to_string(id) + "/build)");
+    }
+    throw StorageError(StorageErrorKind::kCorrupt, model + ": stored NDT: " + e.what());
+  }
+}
+
 // The readers below take the caller's connection, so that load_model reads every part of
 // a model in one snapshot: a writer replacing the model cannot mix old and new parts.
 NdtRegion read_ndt_region(SQLite::Database& c, std::int64_t id, const Eigen::AlignedBox3f& region) {
@@ -121,7 +138,7 @@ NdtRegion read_ndt_region(SQLite::Database& c, std::int64_t id, const Eigen::Ali
   }
   NdtRegion out;
   out.bytes_read = static_cast<std::size_t>(h.getColumn(0).getBytes());
-  const ColourNdt header = ColourNdt::deserialise(blob_of(h.getColumn(0)));
+  const ColourNdt header = deserialise_tile(id, blob_of(h.getColumn(0)));
 
   // One cell of margin: the neighbour candidates of a point inside the region.
   const double margin = header.params().cell_size;
@@ -139,7 +156,7 @@ NdtRegion read_ndt_region(SQLite::Database& c, std::int64_t id, const Eigen::Ali
     const SQLite::Column bytes = q.getColumn(0);
     out.bytes_read += static_cast<std::size_t>(bytes.getBytes());
     ++out.tiles_read;
-    const ColourNdt tile = ColourNdt::deserialise(blob_of(bytes));
+    const ColourNdt tile = deserialise_tile(id, blob_of(bytes));
     gaussians.insert(gaussians.end(), tile.gaussians().begin(), tile.gaussians().end());
   }
   sort_by_cell(gaussians);

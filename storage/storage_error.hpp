@@ -16,6 +16,7 @@ enum class StorageErrorKind {
   kCannotOpen,    ///< missing directory, permissions
   kConstraint,    ///< a row broke a constraint (unknown id, duplicate name)
   kNotFound,      ///< no row with that id
+  kOutdated,      ///< written by an older patrold in a form this one no longer reads
   kOther,
 };
 

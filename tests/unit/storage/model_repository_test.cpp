@@ -332,6 +332,33 @@ TEST(ModelRepository, LoadingAModelThatCannotBeLoadedSaysWhy) {
             std::to_string(damaged.id) + " AND seq = 1");
   });
   EXPECT_EQ(kind_of(damaged.id), StorageErrorKind::kCorrupt);
+
+  // An NDT of an older byte format (the version field, bytes 4-7) is no damage: the
+  // message says to build the model again, which its stored scans allow.
+  const ModelRecord outdated = models.create("outdated", "{}", 1.0);
+  models.store_model(outdated.id, two_stop_model(), VisibilityMap{},
+                     std::vector<std::optional<std::int64_t>>(2), 2.0);
+  db.write([&](SQLite::Database& tx) {
+    tx.exec(
+        "UPDATE model_tiles SET bytes = substr(bytes, 1, 4) || x'02000000' || "
+        "substr(bytes, 9) WHERE kind = 'ndt' AND model_id = " +
+        std::to_string(outdated.id));
+  });
+  EXPECT_EQ(kind_of(outdated.id), StorageErrorKind::kOutdated);
+  try {
+    models.load_model(outdated.id);
+    ADD_FAILURE() << "an outdated model loaded";
+  } catch (const StorageError& e) {
+    EXPECT_NE(std::string(e.what()).find("build it again"), std::string::npos) << e.what();
+  }
+  // Damage to the same field's neighbours is still damage.
+  db.write([&](SQLite::Database& tx) {
+    tx.exec(
+        "UPDATE model_tiles SET bytes = x'00000000' || substr(bytes, 5) WHERE kind = "
+        "'ndt' AND model_id = " +
+        std::to_string(outdated.id));
+  });
+  EXPECT_EQ(kind_of(outdated.id), StorageErrorKind::kCorrupt);
 }
 
 // A model stored by schema version 1 (NDT tiles and features-only reference scans) comes
