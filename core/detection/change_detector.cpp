@@ -298,6 +298,8 @@ Eigen::Vector3f ChangeDetector::estimate_white_balance(const PointCloud& cloud,
     }
     if (!s.candidates.empty()) samples.push_back(std::move(s));
   }
+  if (samples.size() < params_.white_balance_min_samples) return Eigen::Vector3f::Ones();
+  used = samples.size();
   const auto lo = static_cast<float>(params_.white_balance_min_channel);
   const auto max_factor = static_cast<float>(params_.white_balance_max_factor);
   Eigen::Vector3f factor = Eigen::Vector3f::Ones();
@@ -307,7 +309,6 @@ Eigen::Vector3f ChangeDetector::estimate_white_balance(const PointCloud& cloud,
   for (int pass = 0; pass < 2; ++pass) {
     std::array<std::vector<float>, 3> ratios;
     const Eigen::Vector3f inv = factor.cwiseInverse();
-    std::size_t paired = 0;
     for (const Sample& s : samples) {
       const Eigen::Vector3f corrected = s.colour.cwiseProduct(inv);
       const NdtGaussian* best = nullptr;
@@ -319,17 +320,11 @@ Eigen::Vector3f ChangeDetector::estimate_white_balance(const PointCloud& cloud,
           best = g;
         }
       }
-      ++paired;
       for (int k = 0; k < 3; ++k) {
         if (s.colour[k] >= lo && best->colour_mean[k] >= lo) {
           ratios[static_cast<std::size_t>(k)].push_back(s.colour[k] / best->colour_mean[k]);
         }
       }
-    }
-    used = paired;
-    if (paired < params_.white_balance_min_samples) {
-      used = 0;
-      return Eigen::Vector3f::Ones();
     }
     for (int k = 0; k < 3; ++k) {
       std::vector<float>& r = ratios[static_cast<std::size_t>(k)];

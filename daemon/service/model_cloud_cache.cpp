@@ -25,8 +25,7 @@ void ModelCloudCache::insert(const ModelCloudKey& key, std::shared_ptr<const std
   stats_.bytes += ply->size();
   lru_.push_front({key, std::move(ply)});
   index_[key] = lru_.begin();
-  ++stats_.entries;
-  while (stats_.bytes > params_.max_bytes || stats_.entries > params_.max_entries) {
+  while (stats_.bytes > params_.max_bytes || lru_.size() > params_.max_entries) {
     erase(std::prev(lru_.end()));
   }
 }
@@ -42,12 +41,13 @@ void ModelCloudCache::invalidate(std::int64_t model_id) {
 
 ModelCloudCache::Stats ModelCloudCache::stats() const {
   std::lock_guard lock(mutex_);
-  return stats_;
+  Stats s = stats_;
+  s.entries = lru_.size();
+  return s;
 }
 
 void ModelCloudCache::erase(Lru::iterator it) {
   stats_.bytes -= it->ply->size();
-  --stats_.entries;
   index_.erase(it->key);
   lru_.erase(it);
 }

@@ -74,7 +74,7 @@ class ModelCloudCache {
   mutable std::mutex mutex_;
   Lru lru_;
   std::map<ModelCloudKey, Lru::iterator> index_;
-  Stats stats_;
+  Stats stats_;  // entries is lru_.size(), filled in by stats()
 };
 
 }  // namespace patrol::daemon

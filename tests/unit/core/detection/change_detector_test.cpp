@@ -471,6 +471,17 @@ TEST(WhiteBalance, ATintedScanOfTheUnchangedRoomIsBalancedBack) {
                            [](const ChangeRegion& r) { return r.kind == RegionKind::kColour; }));
 }
 
+TEST(WhiteBalance, TooFewPairedSamplesLeaveTheColoursAlone) {
+  const Eigen::Vector3f tint = Eigen::Vector3f(1.1F, 1.0F, 0.8F) * 0.72F;
+  const Scan s = tinted(make_scan(reference_room(), kPoseC, "C", 9), tint);
+  // More samples asked for than the scan has points: no estimate, factors exactly 1.
+  DetectionParams params;
+  params.white_balance_min_samples = s.points.size() + 1;
+  const ScanDetection d = detector(params).detect(s, kPoseC.T_model_robot());
+  EXPECT_EQ(d.stats.white_balance_samples, 0U);
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(d.stats.white_balance[k], 1.0F) << k;
+}
+
 TEST(WhiteBalance, ARealColourChangeSurvivesTheBalance) {
   const Patrol& p = patrol();
   const Eigen::Vector3f tint = Eigen::Vector3f(1.1F, 1.0F, 0.8F) * 0.72F;
