@@ -176,18 +176,16 @@ std::string fmt_or_dash(const nlohmann::json& j, const char* fmt, double scale =
 // NDT (another query support, another split rule) keeps its registered poses; a change of
 // anything registration reads changes these bytes and the key.
 std::string registration_fingerprint(const ReferenceModel& model) {
-  std::vector<std::uint8_t> parts;  // the CRC of each part, little-endian
-  const auto append_u32 = [&parts](std::uint32_t v) {
-    for (int i = 0; i < 4; ++i) parts.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
-  };
-  append_u32(crc32(serialise_settings(model.settings())));
+  ByteWriter parts;  // the CRC of each part
+  parts.u32(crc32(serialise_settings(model.settings())));
   std::size_t size = 0;
   for (std::size_t k = 0; k < model.size(); ++k) {
     const std::vector<std::uint8_t> scan = serialise_model_scan(model.info(k), model.scans()[k]);
-    append_u32(crc32(scan));
+    parts.u32(crc32(scan));
     size += scan.size();
   }
-  return format("model settings and %zu scans crc %08x size %zu", model.size(), crc32(parts), size);
+  return format("model settings and %zu scans crc %08x size %zu", model.size(), crc32(parts.bytes),
+                size);
 }
 
 // What a recording's registration depends on: its index's CRC and every file's name and
@@ -304,8 +302,7 @@ int eval_scene(const std::vector<std::string>& args) {
                  model_json.string()});
     timing["model_build_s"] = seconds_since(t0);
   }
-  const std::vector<std::uint8_t> model_bytes = read_file(model_file.string(), "--model");
-  const ReferenceModel model = deserialise_model(model_bytes);
+  const ReferenceModel model = deserialise_model(read_file(model_file.string(), "--model"));
   const nlohmann::json build = nlohmann::json::parse(std::ifstream(model_json));
 
   // 3. The ground truth in the model frame, which is tied to the world at the first
