@@ -26,6 +26,7 @@ patrol_unit_test(test_acquisition_on_emulators drivers/acquisition_on_emulators_
   LIBS patrol_drivers patrol_emulators opencv_imgcodecs)
 patrol_unit_test(test_sim_paper_lab sim/paper_lab_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_office_wing sim/office_wing_test.cpp LIBS patrol_sim)
+patrol_unit_test(test_sim_reading_room sim/reading_room_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_sim_scene_files sim/scene_files_test.cpp LIBS patrol_sim)
 patrol_unit_test(test_device_health devices/device_health_test.cpp LIBS patrol_hardware)
 patrol_unit_test(test_device_removal drivers/device_removal_test.cpp

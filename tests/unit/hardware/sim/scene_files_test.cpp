@@ -79,7 +79,7 @@ TEST_P(SceneFile, EveryPoseIsFreeStandingInsideTheRoom) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Shipped, SceneFile,
-                         testing::Values("paper_lab", "office_wing", "store_lab"),
+                         testing::Values("paper_lab", "office_wing", "store_lab", "reading_room"),
                          [](const testing::TestParamInfo<std::string>& p) { return p.param; });
 
 }  // namespace
