@@ -130,7 +130,10 @@ struct DetectionParams {
   /// support whose colour went to another Gaussian are labelled colour. A global shift of
   /// the light moves every colour alike and the nearest one still wins, so only a colour
   /// that is gone from its place counts. Off by default: it finds store_lab's replaced
-  /// poster but also flags unchanged posters (docs/evaluation.md, "Vanished colours").
+  /// poster but also flags unchanged posters (docs/evaluation.md, "Vanished colours");
+  /// with a share of 0.02 and 100 expected points (chosen on paper_lab, office_wing and
+  /// store_lab) it adds no false alarm there, nor on reading_room (held out), but misses
+  /// reading_room's cream-on-cream poster, whose colours normalise to the wall's.
   bool vanished_colours = false;
   /// Expected points below this: the Gaussian is not tested (as min_region_points).
   double vanished_min_expected = 25.0;
