@@ -53,84 +53,58 @@ enum Value : std::size_t {
 constexpr std::size_t kStride = kSpatialValues;       // floats per spatial component
 constexpr std::size_t kColourStride = kColourValues;  // floats per colour component
 
-// What a cell's pruning bound needs of a component (ColourNdt::cell_bounds_).
-struct Extent {
-  Eigen::Vector3d low;  // of the axis-aligned box around the support, from the mean
-  Eigen::Vector3d high;
-  double lambda_max = 0.0;
-};
-
 template <std::size_t kN>
 void append(const std::array<float, kN>& v, std::vector<float>& out) {
   out.insert(out.end(), v.begin(), v.end());
 }
 
-// The measured extents of a spatial Gaussian's points (NdtGaussian::extent_low ..
-// box_high); null for colour.
-struct Measured {
-  const Eigen::Vector3f& low;
-  const Eigen::Vector3f& high;
-  const Eigen::Vector3f& box_low;
-  const Eigen::Vector3f& box_high;
-  float across;
-};
-
-Extent append_component(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov,
-                        double floor_variance, double max_ratio, const Measured* measured,
-                        std::vector<float>& out) {
-  // The axes the build measured the extents along (principal_axes, the same bits).
-  const PrincipalAxes pa = principal_axes(cov);
-  const Eigen::Vector3d& lambda = pa.lambda;
-  const Eigen::Matrix3f axes = pa.axes.transpose().cast<float>();
-  // The second-moment half-width sqrt(6 s^2), s^2 = lambda - raised: the variance beyond
-  // what the build raised small eigenvalues to, the noise floor or, on large cells,
-  // lambda_max / max_eigenvalue_ratio (regularise() in ndt_build.cpp); neither is
-  // extent. sqrt(6) s holds a uniform rectangle of that variance in any orientation
-  // (sqrt(3) s along its own axes), and reaches up to 1.4x past its edge.
+// The second-moment half-width sqrt(6 s^2) along each principal axis, s^2 = lambda -
+// raised: the variance beyond what the build raised small eigenvalues to, the noise floor
+// or, on large cells, lambda_max / max_eigenvalue_ratio (regularise() in ndt_build.cpp);
+// neither is extent. sqrt(6) s holds a uniform rectangle of that variance in any
+// orientation (sqrt(3) s along its own axes), and reaches up to 1.4x past its edge.
+Eigen::Vector3d second_moment_half_width(const Eigen::Vector3d& lambda, double floor_variance,
+                                         double max_ratio) {
   const double raised = std::max(floor_variance, lambda.maxCoeff() / max_ratio);
-  const Eigen::Vector3d w = (6.0 * (lambda.array() - raised).max(0.0)).sqrt().matrix();
-  // Spatially the support is where the reference had points: the measured interval of
-  // the projections along each axis, which ends at a rectangle's edge and, across two
-  // layers t apart, spans t/2 either side. It holds the reference points' own noise too
-  // (their extremes reach 3-4 sigma across a wall of thousands of points), which the
-  // second-moment width takes off with the floor: each bounds the surface, so the
-  // support is the part inside both (and, across, inside the non-Gaussian spread). In colour, where
-  // no surface has an edge, it is the second-moment width.
-  Eigen::Vector3d lo = -w;
-  Eigen::Vector3d hi = w;
-  if (measured != nullptr) {
-    lo = lo.cwiseMax(measured->low.cast<double>());
-    hi = hi.cwiseMin(measured->high.cast<double>());
-    // Across (the smallest axis), where a surface's spread is range noise and the
-    // scatter between reference scans, not extent: only the part of the spread that is
-    // not Gaussian (NdtGaussian::across_half_width) is.
-    lo[0] = std::max(lo[0], -static_cast<double>(measured->across));
-    hi[0] = std::min(hi[0], static_cast<double>(measured->across));
-  }
-  std::array<float, kSpatialValues> v{};
+  return (6.0 * (lambda.array() - raised).max(0.0)).sqrt().matrix();
+}
+
+// The values every component's query form starts with: mean, axes, 1 / eigenvalues and
+// the support along the axes.
+void put_axes(const Eigen::Vector3f& mean, const Eigen::Matrix3f& axes,
+              const Eigen::Vector3f& inv_lambda, const Eigen::Vector3f& low,
+              const Eigen::Vector3f& high, float* v) {
   for (int k = 0; k < 3; ++k) {
     const auto u = static_cast<std::size_t>(k);
     v[kMean + u] = mean[k];
-    v[kInvLambda + u] = static_cast<float>(1.0 / lambda[k]);
-    v[kLow + u] = static_cast<float>(lo[k]);
-    v[kHigh + u] = static_cast<float>(hi[k]);
+    v[kInvLambda + u] = inv_lambda[k];
+    v[kLow + u] = low[k];
+    v[kHigh + u] = high[k];
     for (int l = 0; l < 3; ++l) v[kAxes + 3 * u + static_cast<std::size_t>(l)] = axes(k, l);
   }
-  if (measured == nullptr) {
-    out.insert(out.end(), v.begin(), v.begin() + kColourValues);
-    // The box |axes y| <= w, seen along the world axes.
-    const Eigen::Vector3d half = pa.axes.cwiseAbs() * w;
-    return {-half, half, lambda.maxCoeff()};
-  }
-  for (int k = 0; k < 3; ++k) {
-    const auto u = static_cast<std::size_t>(k);
-    v[kPointsLow + u] = measured->box_low[k];
-    v[kPointsHigh + u] = measured->box_high[k];
+}
+
+// The spatial query form of a Gaussian.
+void append_spatial(const SpatialSupport& s, std::vector<float>& out) {
+  std::array<float, kSpatialValues> v{};
+  put_axes(s.mean, s.axes, s.inv_lambda, s.low, s.high, v.data());
+  for (std::size_t k = 0; k < 3; ++k) {
+    v[kPointsLow + k] = s.box_low[static_cast<int>(k)];
+    v[kPointsHigh + k] = s.box_high[static_cast<int>(k)];
   }
   append(v, out);
-  // The support lies in the box around the points (the kernel's d^2 is at least the
-  // part of the offset outside it, kPointsLow..kPointsHigh).
-  return {measured->box_low.cast<double>(), measured->box_high.cast<double>(), lambda.maxCoeff()};
+}
+
+// The colour query form of a Gaussian: where no surface has an edge, the support is the
+// second-moment width (colour_distance makes an ellipsoid of it).
+void append_colour(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov, double floor_variance,
+                   double max_ratio, std::vector<float>& out) {
+  const PrincipalAxes pa = principal_axes(cov);
+  const Eigen::Vector3d w = second_moment_half_width(pa.lambda, floor_variance, max_ratio);
+  std::array<float, kColourValues> v{};
+  put_axes(mean, pa.axes.transpose().cast<float>(), pa.lambda.cwiseInverse().cast<float>(),
+           (-w).cast<float>(), w.cast<float>(), v.data());
+  append(v, out);
 }
 
 // Per cell with Gaussians, kCellValues floats: an axis-aligned box holding the support
@@ -157,6 +131,66 @@ constexpr std::size_t kCellStride = kCellValues;
   return {es.eigenvalues(), es.eigenvectors()};
 }
 
+SpatialSupport spatial_support(const NdtGaussian& g, const NdtParams& params) {
+  // The axes the build measured the extents along (principal_axes, the same bits).
+  const PrincipalAxes pa = principal_axes(g.covariance);
+  const Eigen::Vector3d w =
+      second_moment_half_width(pa.lambda, params.spatial_noise_sigma * params.spatial_noise_sigma,
+                               params.max_eigenvalue_ratio);
+  // Where the reference had points: the measured interval of the projections along each
+  // axis, which ends at a rectangle's edge and, across two layers t apart, spans t/2
+  // either side. It holds the reference points' own noise too (their extremes reach 3-4
+  // sigma across a wall of thousands of points), which the second-moment width takes off
+  // with the floor: each bounds the surface, so the support is the part inside both.
+  Eigen::Vector3d lo = (-w).cwiseMax(g.extent_low.cast<double>());
+  Eigen::Vector3d hi = w.cwiseMin(g.extent_high.cast<double>());
+  // Across (the smallest axis), where a surface's spread is range noise and the scatter
+  // between reference scans, not extent: only the part of the spread that is not
+  // Gaussian (NdtGaussian::across_half_width) is.
+  lo[0] = std::max(lo[0], -static_cast<double>(g.across_half_width));
+  hi[0] = std::min(hi[0], static_cast<double>(g.across_half_width));
+  SpatialSupport s;
+  s.mean = g.mean;
+  s.axes = pa.axes.transpose().cast<float>();
+  s.lambda = pa.lambda.cast<float>();
+  s.inv_lambda = pa.lambda.cwiseInverse().cast<float>();
+  s.low = lo.cast<float>();
+  s.high = hi.cast<float>();
+  s.box_low = g.box_low;
+  s.box_high = g.box_high;
+  return s;
+}
+
+double spatial_support_margin(const NdtParams& params, const NdtQueryParams& query) {
+  return query.distance == ScoreDistance::kOutsideSupport
+             ? query.support_tolerance * params.spatial_noise_sigma
+             : 0.0;
+}
+
+Eigen::Vector3f SpatialSupport::beyond_axes(const Eigen::Vector3f& p, float margin) const {
+  const Eigen::Vector3f y = local(p);
+  return ((y - high).cwiseMax(low - y).array() - margin).max(0.0F).matrix();
+}
+
+Eigen::Vector3f SpatialSupport::beyond_box(const Eigen::Vector3f& p, float margin) const {
+  const Eigen::Vector3f d = p - mean;
+  return ((d - box_high).cwiseMax(box_low - d).array() - margin).max(0.0F).matrix();
+}
+
+bool SpatialSupport::holds(const Eigen::Vector3f& p, float margin) const {
+  return beyond_axes(p, margin).isZero(0.0F) && beyond_box(p, margin).isZero(0.0F);
+}
+
+float SpatialSupport::distance2(const Eigen::Vector3f& p, float margin) const {
+  const Eigen::Vector3f u = beyond_axes(p, margin);
+  return std::max(u.cwiseAbs2().dot(inv_lambda),
+                  beyond_box(p, margin).squaredNorm() * inv_lambda[2]);
+}
+
+float SpatialSupport::gap2(const Eigen::Vector3f& p, float margin) const {
+  return std::max(beyond_axes(p, margin).squaredNorm(), beyond_box(p, margin).squaredNorm());
+}
+
 void NdtScores::resize(std::size_t n) {
   spatial.resize(n, kNaN);
   colour.resize(n, kNaN);
@@ -168,7 +202,6 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
     : params_(params),
       gaussians_(std::move(gaussians)),
       inv_cell_size_(static_cast<float>(1.0 / params.cell_size)) {
-  const double spatial_floor = params_.spatial_noise_sigma * params_.spatial_noise_sigma;
   const double colour_floor = params_.colour_noise_sigma * params_.colour_noise_sigma;
   const double ratio = params_.max_eigenvalue_ratio;
   spatial_lanes_.reserve(gaussians_.size() * kStride);
@@ -182,7 +215,7 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
   cells_ = FlatCellMap<CellRange>(cells);
   cell_bounds_.reserve(cells * kCellStride);
   Eigen::AlignedBox3d box;
-  double lambda_max = 0.0;
+  float inv_lambda_max = kInf;
   const auto close_cell = [&] {
     // Widened by a micrometre and a part in 1e6 of the coordinates, so that float
     // rounding cannot make the box smaller than what it must hold.
@@ -195,8 +228,9 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
       v[kBoxLow + k] = static_cast<float>(lo[static_cast<int>(k)]);
       v[kBoxHigh + k] = static_cast<float>(hi[static_cast<int>(k)]);
     }
-    // Rounded down, so that the bound stays a bound.
-    v[kInvLambdaMax] = std::nextafter(static_cast<float>(1.0 / lambda_max), 0.0F);
+    // The smallest of the kernel's own factors (SpatialSupport::inv_lambda), rounded down
+    // so that the bound stays a bound.
+    v[kInvLambdaMax] = std::nextafter(inv_lambda_max, 0.0F);
     append(v, cell_bounds_);
   };
   // Within a cell, the query form holds the Gaussians by descending point count: the
@@ -227,20 +261,18 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
                                      inserted);
       assert(inserted);  // the order of gaussians() keeps a cell's Gaussians together
       box.setEmpty();
-      lambda_max = 0.0;
+      inv_lambda_max = kInf;
     }
     ++range->count;
-    const Measured measured{g.extent_low, g.extent_high, g.box_low, g.box_high,
-                            g.across_half_width};
-    const Extent e =
-        append_component(g.mean, g.covariance, spatial_floor, ratio, &measured, spatial_lanes_);
+    const SpatialSupport support = spatial_support(g, params_);
+    append_spatial(support, spatial_lanes_);
+    // The support lies in the box around the points (SpatialSupport::distance2).
     const Eigen::Vector3d m = g.mean.cast<double>();
-    box.extend(m + e.low);
-    box.extend(m + e.high);
-    lambda_max = std::max(lambda_max, e.lambda_max);
+    box.extend(m + support.box_low.cast<double>());
+    box.extend(m + support.box_high.cast<double>());
+    inv_lambda_max = std::min(inv_lambda_max, support.inv_lambda[2]);
     if (g.has_colour()) {
-      append_component(g.colour_mean, g.colour_covariance, colour_floor, ratio, nullptr,
-                       colour_lanes_);
+      append_colour(g.colour_mean, g.colour_covariance, colour_floor, ratio, colour_lanes_);
       coloured_[i] = 1;
       has_colour_ = true;
     } else {

@@ -62,6 +62,48 @@ struct PrincipalAxes {
 /// bits.
 PrincipalAxes principal_axes(const Eigen::Matrix3f& covariance);
 
+/// Where the reference had points around one Gaussian: the spatial support that
+/// ScoreDistance::kOutsideSupport scores against (docs/ndt.md, "Scores"), in float as the
+/// query holds it. The one definition of a Gaussian's extent, for the query and for every
+/// other user (the change detector's tolerance, visibility and colour tests).
+struct SpatialSupport {
+  Eigen::Vector3f mean;
+  /// Rows: the principal axes of the covariance as principal_axes() gives them
+  /// (ascending eigenvalues).
+  Eigen::Matrix3f axes;
+  Eigen::Vector3f lambda;      ///< the eigenvalues, m^2
+  Eigen::Vector3f inv_lambda;  ///< their inverses (rounded from double, as the query uses them)
+  /// Along the axes, from the mean (low <= 0 <= high), metres: the measured extents of
+  /// the Gaussian's points, within the second-moment width of the variance beyond what
+  /// the build raised and, across (axis 0), within the non-Gaussian spread.
+  Eigen::Vector3f low;
+  Eigen::Vector3f high;
+  /// Along x, y, z, from the mean: the box around the Gaussian's points.
+  Eigen::Vector3f box_low;
+  Eigen::Vector3f box_high;
+
+  /// p in the principal frame, relative to the mean.
+  Eigen::Vector3f local(const Eigen::Vector3f& p) const { return axes * (p - mean); }
+  /// The part of p's offset beyond the support grown by `margin` (metres; negative
+  /// shrinks it), per principal axis ...
+  Eigen::Vector3f beyond_axes(const Eigen::Vector3f& p, float margin) const;
+  /// ... and per model axis, beyond the box.
+  Eigen::Vector3f beyond_box(const Eigen::Vector3f& p, float margin) const;
+  /// True when p lies inside the support grown by `margin`.
+  bool holds(const Eigen::Vector3f& p, float margin) const;
+  /// The query's d_s^2: the larger of the Mahalanobis distance of beyond_axes and
+  /// |beyond_box|^2 / lambda_max (a lower bound of the distance to the points; docs/ndt.md).
+  float distance2(const Eigen::Vector3f& p, float margin) const;
+  /// A lower bound of the squared Euclidean distance from p to the support grown by
+  /// `margin`, m^2: the larger of |beyond_axes|^2 and |beyond_box|^2.
+  float gap2(const Eigen::Vector3f& p, float margin) const;
+};
+/// The support of g's spatial part in a model of `params`.
+SpatialSupport spatial_support(const NdtGaussian& g, const NdtParams& params);
+/// How far beyond a Gaussian's spatial support the query still explains a point, metres:
+/// support_tolerance x spatial_noise_sigma with kOutsideSupport, 0 with kMahalanobis.
+double spatial_support_margin(const NdtParams& params, const NdtQueryParams& query);
+
 /// What a score means for one point.
 enum class ScoreStatus : std::uint8_t {
   kScored = 0,         ///< the score is valid

@@ -202,15 +202,21 @@ TEST(NdtQuery, NoisyResamplingOfAnUnchangedWallScoresLow) {
   EXPECT_GT(without[2], 0.4);
 }
 
+// A 0.3 x 0.45 m rectangle (the floor at z = 0.25 between x = 0.05 and 0.35, y 0.025 and
+// 0.475) inside one 0.5 m cell, 3000 points, 3 mm noise.
+NdtBuildResult rectangle_model(std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  PointCloud cloud;
+  add_patch(cloud, rng, 3000, {0.05, 0.025, 0.25}, {0.3, 0, 0}, {0, 0.45, 0}, 0.003, solid(kGrey));
+  return build_colour_ndt(cloud);
+}
+
 TEST(NdtQuery, SupportOfARectangleEndsAtItsEdge) {
   // A 0.3 x 0.45 m rectangle (the floor at z = 0.25 between x = 0.05 and 0.35) inside
   // one 0.5 m cell, 3 mm noise. Its support is where the reference had points: it ends
   // at x = 0.35, plus the 2-sigma tolerance (2 cm). The second-moment width sqrt(6) s,
   // s = 0.3 / sqrt(12), would end 6.2 cm past the edge (8.2 cm with the tolerance).
-  std::mt19937 rng(17);
-  PointCloud cloud;
-  add_patch(cloud, rng, 3000, {0.05, 0.025, 0.25}, {0.3, 0, 0}, {0, 0.45, 0}, 0.003, solid(kGrey));
-  const NdtBuildResult r = build_colour_ndt(cloud);
+  const NdtBuildResult r = rectangle_model(17);
   ASSERT_EQ(r.stats.gaussians, 1U);
   const NdtGaussian& g = r.model.gaussians()[0];
   // The measured box ends at the edge within the sampling gap (0.3 m / 3000 points,
@@ -242,6 +248,46 @@ TEST(NdtQuery, SupportOfARectangleEndsAtItsEdge) {
   EXPECT_LT(s, 1.05 * (1.0 - std::exp(-beyond * beyond / s2x)));
   // The second-moment width would have explained it: 5 cm past the edge is inside it.
   EXPECT_LT(0.35 + 0.05, static_cast<double>(g.mean.x()) + std::sqrt(6.0 * (s2x - 1e-4)));
+}
+
+TEST(NdtQuery, SpatialSupportIsWhatTheQueryScoresAgainst) {
+  // spatial_support() is the one definition of a Gaussian's support: the query's d_s^2 of
+  // a single-Gaussian model is SpatialSupport::distance2 with the query's margin, on the
+  // rectangle, past its edges, off its plane and beyond its corners alike.
+  const NdtBuildResult r = rectangle_model(19);
+  ASSERT_EQ(r.stats.gaussians, 1U);
+  const NdtGaussian& g = r.model.gaussians()[0];
+  std::mt19937 rng(20);
+  const SpatialSupport s = spatial_support(g, r.model.params());
+  const NdtQueryParams own{NeighbourCandidates::kOwnCell, ScoreDistance::kOutsideSupport};
+  const auto margin = static_cast<float>(spatial_support_margin(r.model.params(), own));
+  EXPECT_FLOAT_EQ(margin, 0.02F);
+  std::uniform_real_distribution<float> u(0.0F, 0.5F);
+  std::uniform_real_distribution<float> across(-0.06F, 0.06F);
+  std::size_t inside = 0;
+  std::size_t outside = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Eigen::Vector3f p(u(rng), u(rng), g.mean.z() + across(rng));
+    const float score = r.model.score(p, &kGrey, own).spatial;
+    const float d2 = s.distance2(p, margin);
+    // Float tables and float arithmetic in another order: 1e-5 of the score.
+    EXPECT_NEAR(score, 1.0F - std::exp(-d2), 1e-5F) << p.transpose();
+    EXPECT_EQ(s.holds(p, margin), score == 0.0F) << p.transpose();
+    (score == 0.0F ? inside : outside) += 1;
+    EXPECT_EQ(s.gap2(p, margin) == 0.0F, s.holds(p, margin)) << p.transpose();
+  }
+  // Both sides of the support were probed.
+  EXPECT_GT(inside, 200U);
+  EXPECT_GT(outside, 200U);
+  // In metres: 5 cm past the middle of the edge at x = 0.35 (in the plane), and 3 cm off
+  // the plane in the middle (no across extent: a single noisy plane). The box ends at the
+  // edge within the sampling gap, the tilt of the axes adds < 1 mm at the middle.
+  EXPECT_NEAR(std::sqrt(s.gap2({0.40F, 0.25F, g.mean.z()}, 0.0F)), 0.05F, 1.5e-3F);
+  EXPECT_NEAR(std::sqrt(s.gap2({0.20F, 0.25F, g.mean.z() + 0.03F}, 0.0F)), 0.03F, 1e-3F);
+  // The Mahalanobis query has no margin.
+  EXPECT_EQ(spatial_support_margin(r.model.params(),
+                                   {NeighbourCandidates::kOwnCell, ScoreDistance::kMahalanobis}),
+            0.0);
 }
 
 TEST(NdtQuery, SquarePatchEndsAtItsEdgesWhateverItsAxes) {
