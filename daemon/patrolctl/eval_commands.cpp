@@ -247,7 +247,10 @@ int eval_scene(const std::vector<std::string>& args) {
       "explained share at or below which a colour is gone (default: "
       "DetectionParams::vanished_max_share)")(
       "min-region-points", po::value<std::size_t>(),
-      "members a region of any kind needs (default: DetectionParams::min_region_points)");
+      "members a region of any kind needs (default: DetectionParams::min_region_points)")(
+      "support-tolerance", po::value<double>(),
+      "the NDT query's noise allowance beyond a support, in noise-floor sigmas (default: "
+      "the model's NdtQueryParams::support_tolerance)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
              "patrolctl eval --scene FILE [--variant NAME] --json OUT [--work DIR] "
@@ -334,9 +337,15 @@ int eval_scene(const std::vector<std::string>& args) {
   } else if (estimator != "ransac") {
     throw UsageError("--estimator: must be ransac or trimmed-svd, got '" + estimator + "'");
   }
-  if (vm.count("own-cell") != 0) {
+  if (vm.count("own-cell") != 0 || vm.count("support-tolerance") != 0) {
     NdtQueryParams q = model.ndt().params().query;
-    q.neighbours = NeighbourCandidates::kOwnCell;
+    if (vm.count("own-cell") != 0) q.neighbours = NeighbourCandidates::kOwnCell;
+    if (vm.count("support-tolerance") != 0) {
+      q.support_tolerance = vm["support-tolerance"].as<double>();
+      if (!(q.support_tolerance >= 0.0 && q.support_tolerance <= 10.0)) {
+        throw UsageError("--support-tolerance: must be in 0..10 noise sigmas");
+      }
+    }
     options.detection.query = q;
   }
   if (vm.count("no-tolerance") != 0) options.detection.registration_tolerance_m = 0.0;
@@ -465,6 +474,8 @@ int eval_scene(const std::vector<std::string>& args) {
         {"vanished_max_share", options.detection.vanished_max_share},
         {"vanished_min_expected", options.detection.vanished_min_expected},
         {"min_region_points", options.detection.min_region_points},
+        {"support_tolerance",
+         options.detection.query.value_or(model.ndt().params().query).support_tolerance},
         {"estimator", estimator},
         {"seed", seed}}},
       {"rules",
