@@ -110,10 +110,8 @@ ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visi
 bool ChangeDetector::within_tolerance(const Eigen::Vector3f& p) const {
   if (params_.registration_tolerance_m <= 0.0) return false;
   // On top of the query's own allowance for sensor noise beyond the support.
-  const double noise = query_.distance == ScoreDistance::kOutsideSupport
-                           ? query_.support_tolerance * model_.params().spatial_noise_sigma
-                           : 0.0;
-  const double tol = params_.registration_tolerance_m + noise;
+  const double tol =
+      params_.registration_tolerance_m + spatial_support_margin(model_.params(), query_);
   const std::optional<CellIndex> c = model_.cell_of(p);
   if (!c) return false;
   const auto tol2 = static_cast<float>(tol * tol);

@@ -338,12 +338,13 @@ TEST(ModelRepository, LoadingAModelThatCannotBeLoadedSaysWhy) {
   const ModelRecord outdated = models.create("outdated", "{}", 1.0);
   models.store_model(outdated.id, two_stop_model(), VisibilityMap{},
                      std::vector<std::optional<std::int64_t>>(2), 2.0);
-  db.write([&](SQLite::Database& tx) {
-    tx.exec(
-        "UPDATE model_tiles SET bytes = substr(bytes, 1, 4) || x'02000000' || "
-        "substr(bytes, 9) WHERE kind = 'ndt' AND model_id = " +
-        std::to_string(outdated.id));
-  });
+  const auto rewrite_ndt_tiles = [&](const std::string& bytes_expr) {
+    db.write([&](SQLite::Database& tx) {
+      tx.exec("UPDATE model_tiles SET bytes = " + bytes_expr +
+              " WHERE kind = 'ndt' AND model_id = " + std::to_string(outdated.id));
+    });
+  };
+  rewrite_ndt_tiles("substr(bytes, 1, 4) || x'02000000' || substr(bytes, 9)");
   EXPECT_EQ(kind_of(outdated.id), StorageErrorKind::kOutdated);
   try {
     models.load_model(outdated.id);
@@ -352,12 +353,7 @@ TEST(ModelRepository, LoadingAModelThatCannotBeLoadedSaysWhy) {
     EXPECT_NE(std::string(e.what()).find("build it again"), std::string::npos) << e.what();
   }
   // Damage to the same field's neighbours is still damage.
-  db.write([&](SQLite::Database& tx) {
-    tx.exec(
-        "UPDATE model_tiles SET bytes = x'00000000' || substr(bytes, 5) WHERE kind = "
-        "'ndt' AND model_id = " +
-        std::to_string(outdated.id));
-  });
+  rewrite_ndt_tiles("x'00000000' || substr(bytes, 5)");
   EXPECT_EQ(kind_of(outdated.id), StorageErrorKind::kCorrupt);
 }
 
