@@ -208,6 +208,7 @@ bool ChangeDetector::confirm_pass(const RayPass& pass, Eigen::Vector3f& crossing
   const float sqrt3 = std::sqrt(3.0F);
   const NdtGaussian* first = model_.gaussians().data();
   for (const NdtGaussian& g : model_.gaussians_in(*cell)) {
+    if (g.point_count < params_.pass_min_gaussian_points) continue;
     const Frame& f = frames_[static_cast<std::size_t>(&g - first)];
     // The ray in the Gaussian's principal frame, y(t) = y0 + t w (t = 0 at the origin,
     // 1 at the return); axis 0 has the smallest deviation.

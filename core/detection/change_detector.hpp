@@ -87,6 +87,13 @@ struct DetectionParams {
   /// rounding, so a ray grazing a real edge is not taken for one through the surface.
   /// Negative: the Gaussian test alone (as before the samples).
   double pass_interior_margin_m = 0.03;
+  /// Only a Gaussian of at least this many reference returns confirms a pass: the plane
+  /// and extent of a few returns are not a surface's. Colour splits leave such Gaussians
+  /// at the edges of surfaces, where the camera mixes two colours (5-21 returns on
+  /// reading_room's shelf edge, tilted 15 deg off the surface they belong to), and a ray
+  /// grazing the real surface crosses their tilted plane. 25: the returns a change needs
+  /// (min_region_points); 0: every Gaussian.
+  std::uint32_t pass_min_gaussian_points = 25;
   /// A volumetric Gaussian (a corner the splitting left whole, clutter) is passed when
   /// the ray comes within this many standard deviations of its mean (Mahalanobis) ...
   double pass_max_mahalanobis = 1.5;

@@ -167,6 +167,35 @@ double spatial_support_margin(const NdtParams& params, const NdtQueryParams& que
              : 0.0;
 }
 
+ColourSupport colour_support(const NdtGaussian& g, const NdtParams& params) {
+  const PrincipalAxes pa = principal_axes(g.colour_covariance);
+  const Eigen::Vector3d w =
+      second_moment_half_width(pa.lambda, params.colour_noise_sigma * params.colour_noise_sigma,
+                               params.max_eigenvalue_ratio);
+  return {g.colour_mean, pa.axes.transpose().cast<float>(), w.cast<float>()};
+}
+
+double colour_support_margin(const NdtParams& params, const NdtQueryParams& query) {
+  return query.distance == ScoreDistance::kOutsideSupport
+             ? query.support_tolerance * params.colour_noise_sigma
+             : 0.0;
+}
+
+bool ColourSupport::holds(const Eigen::Vector3f& c, float margin) const {
+  const Eigen::Vector3f y = axes * (c - mean);
+  const Eigen::Vector3f semi =
+      std::numbers::sqrt3_v<float> * (half_width.array() + margin).matrix();
+  float r2 = 0.0F;
+  for (int k = 0; k < 3; ++k) {
+    if (semi[k] > 0.0F) {
+      r2 += (y[k] / semi[k]) * (y[k] / semi[k]);
+    } else if (y[k] != 0.0F) {
+      return false;
+    }
+  }
+  return r2 <= 1.0F;
+}
+
 Eigen::Vector3f SpatialSupport::beyond_axes(const Eigen::Vector3f& p, float margin) const {
   const Eigen::Vector3f y = local(p);
   return ((y - high).cwiseMax(low - y).array() - margin).max(0.0F).matrix();

@@ -104,6 +104,22 @@ SpatialSupport spatial_support(const NdtGaussian& g, const NdtParams& params);
 /// support_tolerance x spatial_noise_sigma with kOutsideSupport, 0 with kMahalanobis.
 double spatial_support_margin(const NdtParams& params, const NdtQueryParams& query);
 
+/// Where the query explains a colour (ScoreDistance::kOutsideSupport, docs/ndt.md): the
+/// ellipsoid through the corners of the box of half-widths (second-moment width +
+/// margin) along the colour covariance's principal axes.
+struct ColourSupport {
+  Eigen::Vector3f mean;
+  Eigen::Matrix3f axes;        ///< rows: principal axes (ascending eigenvalues)
+  Eigen::Vector3f half_width;  ///< sqrt(6 (lambda - raised)) per axis, RGB units
+  /// True when colour c lies inside the support grown by `margin` (RGB units).
+  bool holds(const Eigen::Vector3f& c, float margin) const;
+};
+/// The colour support of g (which must have colour statistics) in a model of `params`.
+ColourSupport colour_support(const NdtGaussian& g, const NdtParams& params);
+/// The query's colour noise allowance, RGB units: support_tolerance x colour_noise_sigma
+/// with kOutsideSupport, 0 with kMahalanobis.
+double colour_support_margin(const NdtParams& params, const NdtQueryParams& query);
+
 /// What a score means for one point.
 enum class ScoreStatus : std::uint8_t {
   kScored = 0,         ///< the score is valid

@@ -9,6 +9,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <numbers>
 #include <numeric>
 #include <optional>
 #include <stdexcept>
@@ -184,7 +185,7 @@ class CellFitter {
 
     // Sec. IV-C: split in colour space when the largest colour eigenvalue is large, the
     // same way (plane through the colour mean orthogonal to its largest eigenvector).
-    if (wants_colour_split(m)) {
+    if (wants_colour_split(m) || !holds_own_colours(begin, end, m)) {
       if (!may_split) {
         ++stats_.depth_limited;
       } else if (colour_split(begin, end, m, t, cell, corner, depth)) {
@@ -304,6 +305,47 @@ class CellFitter {
     es.computeDirect(m.colour_cov, Eigen::EigenvaluesOnly);
     return largest(es.eigenvalues(), params_.colour_split_criterion) >
            params_.colour_split_threshold;
+  }
+
+  // Beyond the paper: a colour variance below the threshold can still hide a colour of
+  // its own, a small group of returns far from the mean (an orange print in a white
+  // poster: 1.6% of the returns at 70 RGB add a deviation of 8.9), which then no Gaussian
+  // holds. At least min_points returns outside the colour support that the query would
+  // give this Gaussian, by more than its noise allowance once more, are enough for one of
+  // their own, so the cell is split. The second allowance keeps camera noise out: with
+  // one, 0.7% of the returns of uniform paint (3 units of noise) lie outside; with two,
+  // about 1e-9 of them.
+  bool holds_own_colours(const std::uint32_t* begin, const std::uint32_t* end,
+                         const Moments& m) const {
+    if (!use_colour_ || !params_.colour_split || m.colour_count < params_.min_points) return true;
+    const auto margin = static_cast<float>(2.0 * colour_support_margin(params_, params_.query));
+    const Eigen::Vector3f mean = m.colour_mean.cast<float>();
+    // The support holds the ball of radius sqrt(3) x margin around the mean whatever the
+    // covariance: most cells have fewer than min_points returns beyond it, and need no
+    // eigensolver (with one on every leaf the bench room's build was 11% slower; now 4-6%).
+    const float inner = std::numbers::sqrt3_v<float> * margin;
+    const auto beyond = [&](float radius2, const auto& outside) {
+      std::size_t n = 0;
+      for (const std::uint32_t* it = begin; it != end; ++it) {
+        if (!coloured(*it)) continue;
+        const Rgb q = cloud_.colours[*it];
+        const Eigen::Vector3f c(q.r, q.g, q.b);
+        if ((c - mean).squaredNorm() > radius2 && outside(c) && ++n >= params_.min_points) {
+          return true;
+        }
+      }
+      return false;
+    };
+    if (!beyond(inner * inner, [](const Eigen::Vector3f&) { return true; })) return true;
+    NdtGaussian g;
+    g.colour_mean = mean;
+    g.colour_covariance =
+        regularise(m.colour_cov, params_.colour_noise_sigma * params_.colour_noise_sigma,
+                   params_.max_eigenvalue_ratio);
+    const ColourSupport support = colour_support(g, params_);
+    const float smallest = std::numbers::sqrt3_v<float> * (support.half_width.minCoeff() + margin);
+    return !beyond(smallest * smallest,
+                   [&](const Eigen::Vector3f& c) { return !support.holds(c, margin); });
   }
 
   bool coloured(std::uint32_t i) const { return use_colour_ && cloud_.colour_valid[i] != 0; }

@@ -382,6 +382,27 @@ TEST(PassConfirmation, ARayThroughTheMiddleOfAVanishedBoardIsDisappeared) {
   }
 }
 
+TEST(PassConfirmation, AGaussianOfTooFewReturnsConfirmsNoPass) {
+  using namespace overhang_test;
+  const Fixture& f = fixture();
+  ASSERT_EQ(f.ndt.gaussians().size(), 1U);
+  const std::uint32_t n = f.ndt.gaussians()[0].point_count;
+  DetectionParams enough;
+  enough.pass_min_gaussian_points = n;
+  DetectionParams too_few = enough;
+  too_few.pass_min_gaussian_points = n + 1;
+  const Scan gone = scan_through(0.16F);
+  const ScanDetection a = ChangeDetector(f.ndt, &f.visibility, {}, enough, &f.samples)
+                              .detect(gone, Transform::Identity());
+  const ScanDetection b = ChangeDetector(f.ndt, &f.visibility, {}, too_few, &f.samples)
+                              .detect(gone, Transform::Identity());
+  EXPECT_GT(a.stats.disappeared_voxels, 0U);
+  EXPECT_GT(b.stats.candidate_passes, 0U);
+  EXPECT_EQ(b.stats.passed_voxels, 0U);
+  EXPECT_EQ(b.stats.disappeared_voxels, 0U);
+  EXPECT_TRUE(b.disappeared_points.empty());
+}
+
 namespace overhang_test {
 
 // A patrol scan from (0, 0.16, 0.25) with `ny` x `nz` rays on a 5 cm grid ending on the

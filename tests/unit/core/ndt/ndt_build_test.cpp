@@ -165,6 +165,56 @@ TEST(NdtBuild, VarianceColourCriterionFragmentsOrdinaryCameraNoise) {
   EXPECT_GE(st.colour_splits, 7U);  // at least three levels of the binary tree
 }
 
+TEST(NdtBuild, SmallGroupOfColoursGetsAGaussianOfItsOwn) {
+  // A white poster with a small print, 1.6% of the returns and 70 RGB units from the
+  // white (store_lab's orange shape): the colour deviation of the whole cell is
+  // sqrt(0.016 * 70^2 + noise) ~ 9.3 < 10, so the paper's criterion keeps one Gaussian,
+  // whose colour support ends ~45 units from its mean and leaves the print unexplained.
+  const Rgb white{200, 200, 200};
+  const Rgb print{200, 160, 143};  // 69.6 units from the white
+  const auto poster = [&](double u, double v) { return u < 0.126 && v < 0.126 ? print : white; };
+  std::mt19937 rng(11);
+  PointCloud cloud;
+  add_patch(cloud, rng, 4000, {0.01, 0.01, 0.2}, {0.48, 0, 0}, {0, 0.48, 0}, 0.002, poster, 3.0);
+  const NdtBuildResult r = build_colour_ndt(cloud, NdtParams{});
+  ASSERT_EQ(r.model.gaussians().size(), 1U + r.stats.colour_splits);
+  EXPECT_GE(r.stats.colour_splits, 1U);
+  EXPECT_EQ(r.stats.spatial_splits, 0U);
+  bool print_held = false;
+  for (const NdtGaussian& g : r.model.gaussians()) {
+    print_held |= (g.colour_mean - Eigen::Vector3f(200, 160, 143)).norm() < 3.0F;
+  }
+  EXPECT_TRUE(print_held);
+
+  // A second sampling of the same poster is explained everywhere; a colour neither had,
+  // as far from the white as the print, is not.
+  PointCloud probe;
+  add_patch(probe, rng, 2000, {0.01, 0.01, 0.2}, {0.48, 0, 0}, {0, 0.48, 0}, 0.0, poster, 0.0);
+  const Rgb other{200, 240, 143};  // 69.6 units from the white, 80 from the print
+  add_patch(probe, rng, 200, {0.01, 0.01, 0.2}, {0.48, 0, 0}, {0, 0.48, 0}, 0.0, solid(other), 0.0);
+  const NdtScores s = r.model.query(probe);
+  for (std::size_t i = 0; i < probe.size(); ++i) {
+    ASSERT_EQ(s.colour_status[i], ScoreStatus::kScored);
+    if (i < 2000) {
+      EXPECT_LT(s.colour[i], 0.01F) << i;
+    } else {
+      EXPECT_GT(s.colour[i], 0.99F) << i;
+    }
+  }
+}
+
+TEST(NdtBuild, CameraNoiseTailsGetNoGaussianOfTheirOwn) {
+  // Uniform paint with 3 RGB units of camera noise: none of 20 000 returns lies outside
+  // the colour support (2 floor sigmas beyond the second-moment width), so no split.
+  std::mt19937 rng(12);
+  PointCloud cloud;
+  add_patch(cloud, rng, 20000, {0.01, 0.01, 0.2}, {0.48, 0, 0}, {0, 0.48, 0}, 0.002,
+            solid(Rgb{150, 100, 80}), 3.0);
+  const NdtBuildResult r = build_colour_ndt(cloud, NdtParams{});
+  EXPECT_EQ(r.stats.colour_splits, 0U);
+  EXPECT_EQ(r.model.gaussians().size(), 1U);
+}
+
 TEST(NdtBuild, TaskRunnerDoesNotChangeTheModel) {
   // A room corner with a two-coloured floor, 200k points: several binning chunks, cells
   // that split in space and colour. The model must be the same bytes however the
