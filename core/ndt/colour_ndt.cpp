@@ -97,13 +97,9 @@ void append_spatial(const SpatialSupport& s, std::vector<float>& out) {
 
 // The colour query form of a Gaussian: where no surface has an edge, the support is the
 // second-moment width (colour_distance makes an ellipsoid of it).
-void append_colour(const Eigen::Vector3f& mean, const Eigen::Matrix3f& cov, double floor_variance,
-                   double max_ratio, std::vector<float>& out) {
-  const PrincipalAxes pa = principal_axes(cov);
-  const Eigen::Vector3d w = second_moment_half_width(pa.lambda, floor_variance, max_ratio);
+void append_colour(const ColourSupport& s, std::vector<float>& out) {
   std::array<float, kColourValues> v{};
-  put_axes(mean, pa.axes.transpose().cast<float>(), pa.lambda.cwiseInverse().cast<float>(),
-           (-w).cast<float>(), w.cast<float>(), v.data());
+  put_axes(s.mean, s.axes, s.inv_lambda, -s.half_width, s.half_width, v.data());
   append(v, out);
 }
 
@@ -172,7 +168,8 @@ ColourSupport colour_support(const NdtGaussian& g, const NdtParams& params) {
   const Eigen::Vector3d w =
       second_moment_half_width(pa.lambda, params.colour_noise_sigma * params.colour_noise_sigma,
                                params.max_eigenvalue_ratio);
-  return {g.colour_mean, pa.axes.transpose().cast<float>(), w.cast<float>()};
+  return {g.colour_mean, pa.axes.transpose().cast<float>(), pa.lambda.cwiseInverse().cast<float>(),
+          w.cast<float>()};
 }
 
 double colour_support_margin(const NdtParams& params, const NdtQueryParams& query) {
@@ -231,8 +228,6 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
     : params_(params),
       gaussians_(std::move(gaussians)),
       inv_cell_size_(static_cast<float>(1.0 / params.cell_size)) {
-  const double colour_floor = params_.colour_noise_sigma * params_.colour_noise_sigma;
-  const double ratio = params_.max_eigenvalue_ratio;
   spatial_lanes_.reserve(gaussians_.size() * kStride);
   colour_lanes_.reserve(gaussians_.size() * kColourStride);
   coloured_.resize(gaussians_.size(), 0);
@@ -301,7 +296,7 @@ ColourNdt::ColourNdt(const NdtParams& params, std::vector<NdtGaussian> gaussians
     box.extend(m + support.box_high.cast<double>());
     inv_lambda_max = std::min(inv_lambda_max, support.inv_lambda[2]);
     if (g.has_colour()) {
-      append_colour(g.colour_mean, g.colour_covariance, colour_floor, ratio, colour_lanes_);
+      append_colour(colour_support(g, params_), colour_lanes_);
       coloured_[i] = 1;
       has_colour_ = true;
     } else {

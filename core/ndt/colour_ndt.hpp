@@ -110,6 +110,7 @@ double spatial_support_margin(const NdtParams& params, const NdtQueryParams& que
 struct ColourSupport {
   Eigen::Vector3f mean;
   Eigen::Matrix3f axes;        ///< rows: principal axes (ascending eigenvalues)
+  Eigen::Vector3f inv_lambda;  ///< 1 / the eigenvalues (rounded from double, as the query)
   Eigen::Vector3f half_width;  ///< sqrt(6 (lambda - raised)) per axis, RGB units
   /// True when colour c lies inside the support grown by `margin` (RGB units).
   bool holds(const Eigen::Vector3f& c, float margin) const;

@@ -290,6 +290,39 @@ TEST(NdtQuery, SpatialSupportIsWhatTheQueryScoresAgainst) {
             0.0);
 }
 
+TEST(NdtQuery, ColourSupportIsWhatTheQueryScoresAgainst) {
+  // colour_support() is the query's colour support: on the Gaussian's own patch a colour
+  // scores 0 exactly where ColourSupport::holds it with the query's margin.
+  std::mt19937 rng(21);
+  PointCloud cloud;
+  add_patch(cloud, rng, 3000, {0.05, 0.025, 0.25}, {0.3, 0, 0}, {0, 0.45, 0}, 0.003,
+            solid(Rgb{120, 140, 100}), 6.0);
+  const NdtBuildResult r = build_colour_ndt(cloud);
+  ASSERT_EQ(r.stats.gaussians, 1U);
+  const NdtGaussian& g = r.model.gaussians()[0];
+  const ColourSupport s = colour_support(g, r.model.params());
+  const NdtQueryParams own{NeighbourCandidates::kOwnCell, ScoreDistance::kOutsideSupport};
+  const auto margin = static_cast<float>(colour_support_margin(r.model.params(), own));
+  EXPECT_FLOAT_EQ(margin, 6.0F);
+  std::uniform_real_distribution<float> offset(-50.0F, 50.0F);
+  std::size_t inside = 0;
+  std::size_t outside = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Eigen::Vector3f c =
+        g.colour_mean + Eigen::Vector3f(offset(rng), offset(rng), offset(rng));
+    const Rgb rgb{static_cast<std::uint8_t>(std::lround(c.x())),
+                  static_cast<std::uint8_t>(std::lround(c.y())),
+                  static_cast<std::uint8_t>(std::lround(c.z()))};
+    const Eigen::Vector3f exact(rgb.r, rgb.g, rgb.b);
+    const NdtPointScore score = r.model.score(g.mean, &rgb, own);
+    ASSERT_EQ(score.colour_status, ScoreStatus::kScored);
+    EXPECT_EQ(s.holds(exact, margin), score.colour == 0.0F) << exact.transpose();
+    (score.colour == 0.0F ? inside : outside) += 1;
+  }
+  EXPECT_GT(inside, 100U);
+  EXPECT_GT(outside, 100U);
+}
+
 TEST(NdtQuery, SquarePatchEndsAtItsEdgesWhateverItsAxes) {
   // A 0.3 m square in a cell (x, y from 0.1 to 0.4): its two in-plane eigenvalues are
   // equal up to sampling, so its in-plane principal axes are arbitrary, and a box along
