@@ -65,6 +65,7 @@ void validate(const DetectionParams& p) {
     fail("vanished_max_share outside [0, 1)");
   }
   if (!(p.white_balance_max_factor >= 1.0)) fail("white_balance_max_factor below 1");
+  if (!(p.free_space_sigma_m > 0.0)) fail("free_space_sigma_m must be positive");
   if (!(p.white_balance_min_channel >= 0.0 && p.white_balance_min_channel < 255.0)) {
     fail("white_balance_min_channel outside 0..255");
   }
@@ -72,10 +73,11 @@ void validate(const DetectionParams& p) {
 
 ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visibility,
                                std::vector<ReferenceView> views, const DetectionParams& params,
-                               const SurfaceSamples* surfaces)
+                               const SurfaceSamples* surfaces, const FreeSpace* free_space)
     : model_(model),
       visibility_(visibility),
       surfaces_(surfaces),
+      free_space_(free_space),
       views_(std::move(views)),
       params_(params),
       query_(params.query.value_or(model.params().query)) {
@@ -338,6 +340,28 @@ Eigen::Vector3f ChangeDetector::estimate_white_balance(const PointCloud& cloud,
   return factor;
 }
 
+void ChangeDetector::score_free_space(ScanDetection& d) const {
+  d.free_space.assign(d.cloud.size(), 0.0F);
+  if (free_space_ == nullptr) return;
+  const auto inv_sigma = static_cast<float>(1.0 / params_.free_space_sigma_m);
+  const std::vector<std::size_t> scans =
+      params_.free_space_scans == 0
+          ? std::vector<std::size_t>{}
+          : free_space_->nearest_scans(d.origin, params_.free_space_scans);
+  for (std::size_t i = 0; i < d.cloud.size(); ++i) {
+    // A point with no Gaussian near already scores 1.
+    if (d.scores.spatial_status[i] != ScoreStatus::kScored) continue;
+    ++d.stats.free_space_queries;
+    const float e = free_space_->excess(d.cloud.positions[i], scans);
+    if (!(e > 0.0F)) continue;
+    const float u = e * inv_sigma;
+    const float s = 1.0F - std::exp(-u * u);
+    d.free_space[i] = s;
+    d.scores.spatial[i] = std::max(d.scores.spatial[i], s);
+    if (s >= params_.spatial_threshold) ++d.stats.free_space_points;
+  }
+}
+
 void ChangeDetector::label_points(ScanDetection& d) const {
   const std::size_t n = d.cloud.size();
   d.labels.assign(n, PointLabel::kUnchanged);
@@ -347,6 +371,10 @@ void ChangeDetector::label_points(ScanDetection& d) const {
     PointLabel& label = d.labels[i];
     if (d.scores.spatial_status[i] == ScoreStatus::kInvalidPoint) {
       label = PointLabel::kInvalid;
+      continue;
+    }
+    if (params_.free_space_appears && d.free_space[i] >= params_.spatial_threshold) {
+      label = PointLabel::kAppeared;
       continue;
     }
     if (d.scores.spatial_status[i] == ScoreStatus::kNoModel) ++d.stats.no_model;
@@ -662,6 +690,7 @@ ScanDetection ChangeDetector::detect(const Scan& scan, const Transform& T_model_
     }
   }
   d.scores = model_.query(normalised, query_);  // Sec. V-A, V-B
+  score_free_space(d);
 
   label_points(d);
   find_disappeared(d);

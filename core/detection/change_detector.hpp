@@ -23,6 +23,7 @@
 #include "core/detection/change_region.hpp"
 #include "core/ndt/colour_ndt.hpp"
 #include "core/scan/scan.hpp"
+#include "core/visibility/free_space.hpp"
 #include "core/visibility/surface_samples.hpp"
 #include "core/visibility/visibility_map.hpp"
 
@@ -49,6 +50,23 @@ struct DetectionParams {
   /// 4 cm at 5 m) moves whole surfaces by more than the 1 cm the NDT resolves. 0: off
   /// (the paper).
   double registration_tolerance_m = 0.04;
+
+  /// Free space seen by the reference rays (when the detector has a FreeSpace): a point
+  /// whose place the reference saw free by `excess` beyond FreeSpaceParams::margin_m
+  /// scores 1 - exp(-(excess / free_space_sigma_m)^2), and its spatial score is the larger
+  /// of that and the NDT's (Eq. 6). Metres: the laser's range noise (1 cm,
+  /// NdtParams::spatial_noise_sigma), so the score reads as Eq. 6's, in noise deviations
+  /// past the margin.
+  double free_space_sigma_m = 0.01;
+  /// The reference scans asked: those whose sensors stood nearest the patrol scan's (0:
+  /// all). They saw its surfaces from about where it stands, and the cost per point
+  /// grows with the scans asked.
+  std::size_t free_space_scans = 6;
+  /// A point whose free-space score reaches spatial_threshold is appeared, whatever the
+  /// registration tolerance and the visibility map say: the margin already holds the
+  /// registration error, and the reference saw the place. Off: such a point is labelled
+  /// by the rules below on its (larger) spatial score.
+  bool free_space_appears = false;
 
   /// Use the visibility map (when the detector has one): "unknown" for points in space
   /// the reference never saw, and disappeared surfaces. Off: the paper, where an
@@ -204,6 +222,8 @@ struct DetectionStats {
   std::size_t colours_tested = 0;       ///< Gaussians expected to explain enough points
   std::size_t colours_vanished = 0;     ///< ... that explain almost none of them
   std::size_t vanished_colour_points = 0;  ///< points labelled colour for a vanished one
+  std::size_t free_space_queries = 0;      ///< points asked of the free space (no return near)
+  std::size_t free_space_points = 0;       ///< ... whose free-space score reaches spatial_threshold
   /// The white balance divided out of the normalised colours (1, 1, 1: none) and the
   /// samples it was estimated from.
   Eigen::Vector3f white_balance = Eigen::Vector3f::Ones();
@@ -220,7 +240,11 @@ struct ScanDetection {
   /// (PointLabel) for the difference cloud.
   PointCloud cloud;
   std::vector<PointLabel> labels;  ///< one per point of `cloud`
-  NdtScores scores;                ///< one per point of `cloud`
+  /// One per point of `cloud`; `spatial` is the larger of the NDT's score and the
+  /// free-space score.
+  NdtScores scores;
+  /// The free-space score per point of `cloud` (0: no evidence, or not asked).
+  std::vector<float> free_space;
   /// Where current rays crossed vanished reference surfaces (model frame), with
   /// "scalar_spatial" (the cell's pass share) and "scalar_label" = kDisappeared.
   PointCloud disappeared_points;
@@ -243,11 +267,12 @@ class ChangeDetector {
  public:
   /// `visibility` null: no visibility reasoning (the paper). `surfaces` (may be null:
   /// the Gaussian test alone) confirms passes through reference surfaces against the
-  /// reference returns; it must outlive the detector. Throws std::invalid_argument
-  /// naming a parameter that makes no sense.
+  /// reference returns; `free_space` (may be null: the NDT's score alone) scores points
+  /// in space the reference rays saw free; both must outlive the detector. Throws
+  /// std::invalid_argument naming a parameter that makes no sense.
   ChangeDetector(const ColourNdt& model, const VisibilityMap* visibility,
                  std::vector<ReferenceView> views, const DetectionParams& params = {},
-                 const SurfaceSamples* surfaces = nullptr);
+                 const SurfaceSamples* surfaces = nullptr, const FreeSpace* free_space = nullptr);
 
   const DetectionParams& params() const { return params_; }
   std::span<const ReferenceView> views() const { return views_; }
@@ -291,6 +316,8 @@ class ChangeDetector {
   /// The white balance of `normalised` (model frame, normalised colours): per-channel
   /// factors current / reference, and the samples used.
   Eigen::Vector3f estimate_white_balance(const PointCloud& normalised, std::size_t& used) const;
+  // The free-space scores of d.cloud, folded into d.scores.spatial.
+  void score_free_space(ScanDetection& d) const;
   void label_points(ScanDetection& d) const;
   void find_disappeared(ScanDetection& d) const;
   // Calls f(index, gaussian, frame) for every coloured Gaussian of the 27 cells around `p`
@@ -305,6 +332,7 @@ class ChangeDetector {
   const ColourNdt& model_;
   const VisibilityMap* visibility_;
   const SurfaceSamples* surfaces_;
+  const FreeSpace* free_space_;
   std::vector<ReferenceView> views_;
   DetectionParams params_;
   NdtQueryParams query_;

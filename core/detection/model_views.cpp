@@ -22,6 +22,16 @@ SurfaceSamples build_surface_samples(const ReferenceModel& model, double cell_m)
   return samples;
 }
 
+FreeSpace build_free_space(const ReferenceModel& model, const FreeSpaceParams& params) {
+  FreeSpace free_space(params);
+  for (std::size_t k = 0; k < model.size(); ++k) {
+    const ModelScanInfo& info = model.info(k);
+    free_space.insert_scan(info.sensor_origin_model().cast<float>(),
+                           transformed(model.scans()[k].points, info.T_model_robot).positions);
+  }
+  return free_space;
+}
+
 std::vector<ReferenceView> reference_views(const ModelScanInfo& info,
                                            std::span<const ScanImage> images) {
   std::vector<ReferenceView> views;

@@ -8,6 +8,7 @@
 
 #include "core/detection/change_detector.hpp"
 #include "core/model/reference_model.hpp"
+#include "core/visibility/free_space.hpp"
 #include "core/visibility/surface_samples.hpp"
 #include "core/visibility/visibility_map.hpp"
 
@@ -21,6 +22,10 @@ VisibilityMap build_visibility(const ReferenceModel& model, const VisibilityPara
 /// The reference returns of the model's tour (every reference scan's kept cloud, in the
 /// model frame) as SurfaceSamples for the detector's pass confirmation.
 SurfaceSamples build_surface_samples(const ReferenceModel& model, double cell_m = 0.02);
+
+/// The range images of the model's tour for the detector's free-space score: every
+/// reference scan's kept cloud around its sensor origin, both in the model frame.
+FreeSpace build_free_space(const ReferenceModel& model, const FreeSpaceParams& params = {});
 
 /// The images of one reference scan as views for evidence crops, posed in the model frame
 /// by the scan's T_model_robot.

@@ -166,7 +166,9 @@ json to_json(const ScanDetection& d) {
             {"regions_dropped", s.regions_dropped},
             {"colours_tested", s.colours_tested},
             {"colours_vanished", s.colours_vanished},
-            {"vanished_colour_points", s.vanished_colour_points}}},
+            {"vanished_colour_points", s.vanished_colour_points},
+            {"free_space_queries", s.free_space_queries},
+            {"free_space_points", s.free_space_points}}},
           {"regions", regions}};
 }
 

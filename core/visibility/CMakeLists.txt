@@ -1,2 +1,2 @@
 target_sources(patrol_core PRIVATE visibility_map.cpp visibility_serialisation.cpp
-  surface_samples.cpp)
+  surface_samples.cpp free_space.cpp)

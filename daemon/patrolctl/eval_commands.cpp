@@ -233,7 +233,18 @@ int eval_scene(const std::vector<std::string>& args) {
       "no-white-balance", "no per-scan white balance before the colour score")(
       "no-pass-samples",
       "confirm passes through reference surfaces by the NDT Gaussians alone, not the "
-      "reference returns")(
+      "reference returns")("no-free-space",
+                           "no free-space score from the reference rays (FreeSpace)")(
+      "free-space-appears",
+      "label points the reference saw free as appeared, whatever the registration "
+      "tolerance (DetectionParams::free_space_appears)")(
+      "free-space-margin", po::value<double>(),
+      "metres the reference range must exceed a point's (default: FreeSpaceParams::margin_m)")(
+      "free-space-agree", po::value<std::size_t>(),
+      "reference scans that must see past a point (default: FreeSpaceParams::min_scans)")(
+      "free-space-scans", po::value<std::size_t>(),
+      "reference scans asked, nearest the patrol scan first; 0: all (default: "
+      "DetectionParams::free_space_scans)")(
       "estimator", po::value<std::string>(),
       "ransac (default: RANSAC, then the trimmed SVD) or trimmed-svd (the paper's alone)")(
       "no-scan-outputs", "write only the fused report and map, no per-scan clouds and crops")(
@@ -257,7 +268,8 @@ int eval_scene(const std::vector<std::string>& args) {
              "[--no-visibility] [--own-cell] [--no-tolerance] [--estimator E] [--reuse-model] "
              "[--reuse-poses] [--no-scan-outputs] [--no-white-balance] [--no-pass-samples] "
              "[--vanished-colours] [--vanished-max-share S] [--vanished-min-expected N] "
-             "[--min-region-points N]")) {
+             "[--min-region-points N] [--no-free-space] [--free-space-appears] "
+             "[--free-space-margin M] [--free-space-agree N] [--free-space-scans N]")) {
     return 0;
   }
   const auto t_all = Clock::now();
@@ -351,6 +363,17 @@ int eval_scene(const std::vector<std::string>& args) {
   if (vm.count("no-tolerance") != 0) options.detection.registration_tolerance_m = 0.0;
   if (vm.count("no-white-balance") != 0) options.detection.white_balance = false;
   if (vm.count("no-pass-samples") != 0) options.detection.pass_interior_margin_m = -1.0;
+  options.use_free_space = vm.count("no-free-space") == 0;
+  if (vm.count("free-space-appears") != 0) options.detection.free_space_appears = true;
+  if (vm.count("free-space-margin") != 0) {
+    options.free_space.margin_m = vm["free-space-margin"].as<double>();
+  }
+  if (vm.count("free-space-agree") != 0) {
+    options.free_space.min_scans = vm["free-space-agree"].as<std::size_t>();
+  }
+  if (vm.count("free-space-scans") != 0) {
+    options.detection.free_space_scans = vm["free-space-scans"].as<std::size_t>();
+  }
   if (vm.count("vanished-colours") != 0) options.detection.vanished_colours = true;
   if (vm.count("vanished-min-expected") != 0) {
     options.detection.vanished_min_expected = vm["vanished-min-expected"].as<double>();
@@ -470,6 +493,11 @@ int eval_scene(const std::vector<std::string>& args) {
         {"registration_tolerance_m", options.detection.registration_tolerance_m},
         {"white_balance", options.detection.white_balance},
         {"pass_interior_margin_m", options.detection.pass_interior_margin_m},
+        {"free_space", options.use_visibility && options.use_free_space},
+        {"free_space_appears", options.detection.free_space_appears},
+        {"free_space_margin_m", options.free_space.margin_m},
+        {"free_space_min_scans", options.free_space.min_scans},
+        {"free_space_scans", options.detection.free_space_scans},
         {"vanished_colours", options.detection.vanished_colours},
         {"vanished_max_share", options.detection.vanished_max_share},
         {"vanished_min_expected", options.detection.vanished_min_expected},

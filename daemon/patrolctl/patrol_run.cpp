@@ -225,13 +225,20 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
   }
   const double surfaces_s = seconds_since(t0);
   t0 = Clock::now();
+  std::optional<FreeSpace> free_space;
+  if (options.use_visibility && options.use_free_space) {
+    free_space = build_free_space(model, options.free_space);
+  }
+  const double free_space_s = seconds_since(t0);
+  t0 = Clock::now();
   std::vector<ReferenceView> views;
   if (tour != nullptr) views = tour_views(model, *tour);
   const double views_s = seconds_since(t0);
   DetectionParams dp = options.detection;
   dp.use_visibility = options.use_visibility;
   const ChangeDetector detector(model.ndt(), visibility ? &*visibility : nullptr, views, dp,
-                                surfaces ? &*surfaces : nullptr);
+                                surfaces ? &*surfaces : nullptr,
+                                free_space ? &*free_space : nullptr);
   print_line(format("visibility map: %zu voxels, %zu bytes, built in %.2f s; %zu reference views",
                     visibility ? visibility->voxel_count() : 0U, run.visibility_bytes, visibility_s,
                     views.size()));
@@ -239,6 +246,10 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     print_line(format("reference surface samples: %zu cells of %.2f m, %zu bytes, built in %.2f s",
                       surfaces->cell_count(), surfaces->cell_m(), surfaces->memory_bytes(),
                       surfaces_s));
+  }
+  if (free_space) {
+    print_line(format("reference free space: %zu range images, %zu bytes, built in %.2f s",
+                      free_space->scan_count(), free_space->memory_bytes(), free_space_s));
   }
 
   PoseCache cache = PoseCache::load(options.registration_cache, options.registration_cache_key);
@@ -328,7 +339,7 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     print_line(
         format("scan %s: %zu regions, %zu appeared / %zu colour / %zu unknown points, "
                "%zu disappeared voxels, white balance %.3f %.3f %.3f, vanished colours %zu points "
-               "(%zu of %zu Gaussians) (%.2f s)",
+               "(%zu of %zu Gaussians), free space %zu of %zu asked (%.2f s)",
                raw.id.c_str(), d.regions.size(),
                d.stats.labels[static_cast<std::size_t>(PointLabel::kAppeared)],
                d.stats.labels[static_cast<std::size_t>(PointLabel::kColour)],
@@ -336,7 +347,8 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
                d.disappeared_voxels.size(), static_cast<double>(d.stats.white_balance[0]),
                static_cast<double>(d.stats.white_balance[1]),
                static_cast<double>(d.stats.white_balance[2]), d.stats.vanished_colour_points,
-               d.stats.colours_vanished, d.stats.colours_tested, s));
+               d.stats.colours_vanished, d.stats.colours_tested, d.stats.free_space_points,
+               d.stats.free_space_queries, s));
     if (hook) hook(scan, r, &d);
     run.detection_scans.push_back(std::move(dj));
     // Fusion needs only the regions, the ray ends and the origin.
@@ -370,6 +382,8 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
   run.timing = {{"visibility_build_s", visibility_s},
                 {"surface_samples_build_s", surfaces_s},
                 {"surface_samples_bytes", surfaces ? surfaces->memory_bytes() : 0U},
+                {"free_space_build_s", free_space_s},
+                {"free_space_bytes", free_space ? free_space->memory_bytes() : 0U},
                 {"reference_views_s", views_s},
                 {"colourise_s_per_scan", colourise_s / n},
                 {"features_s_per_scan", features_s / n},

@@ -25,10 +25,13 @@ struct PatrolRunOptions {
   DetectionParams detection;
   FusionParams fusion;
   VisibilityParams visibility;
+  FreeSpaceParams free_space;
   RegistrationParams registration;
   /// Build and use the visibility map (unknown points, disappeared surfaces). Off: the
   /// paper's detection.
   bool use_visibility = true;
+  /// With the visibility map, also the free space of the reference rays (FreeSpace).
+  bool use_free_space = true;
   /// Write the per-scan difference clouds and crops (the fused report and map always).
   bool per_scan_outputs = true;
   /// A file of registered poses to reuse and extend (empty: none). Registration is most

@@ -691,8 +691,12 @@ std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
   if (dp.use_visibility && dp.pass_interior_margin_m >= 0.0) {
     rt->surfaces = std::make_unique<SurfaceSamples>(build_surface_samples(*rt->model));
   }
-  rt->detector = std::make_unique<ChangeDetector>(rt->model->ndt(), rt->visibility.get(),
-                                                  std::move(views), dp, rt->surfaces.get());
+  if (dp.use_visibility) {
+    rt->free_space = std::make_unique<FreeSpace>(build_free_space(*rt->model));
+  }
+  rt->detector =
+      std::make_unique<ChangeDetector>(rt->model->ndt(), rt->visibility.get(), std::move(views), dp,
+                                       rt->surfaces.get(), rt->free_space.get());
   log()->info("model {} loaded for detection in {:.1f} s ({} reference scans)", model_id,
               seconds_since(t0), rt->model->size());
   runtimes_[model_id] = rt;

@@ -17,6 +17,7 @@
 #include "core/detection/change_detector.hpp"
 #include "core/detection/fusion.hpp"
 #include "core/model/reference_model.hpp"
+#include "core/visibility/free_space.hpp"
 #include "core/visibility/surface_samples.hpp"
 #include "core/visibility/visibility_map.hpp"
 #include "daemon/service/config.hpp"
@@ -94,6 +95,8 @@ class Pipeline : public api::PipelineService {
     std::unique_ptr<VisibilityMap> visibility;
     /// The reference returns, for the detector's pass confirmation (with visibility).
     std::unique_ptr<SurfaceSamples> surfaces;
+    /// The reference rays' free space, for the detector's free-space score (with visibility).
+    std::unique_ptr<FreeSpace> free_space;
     std::unique_ptr<ChangeDetector> detector;
   };
   /// What a running patrol has detected so far, for fusion at its finish: per stored

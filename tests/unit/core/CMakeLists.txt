@@ -27,7 +27,7 @@ patrol_unit_test(test_calibration scan/calibration_test.cpp LIBS patrol_core)
 patrol_unit_test(test_colourise scan/colourise_test.cpp LIBS patrol_core)
 patrol_unit_test(test_scan_serialisation scan/scan_serialisation_test.cpp LIBS patrol_core)
 patrol_unit_test(test_visibility_map visibility/visibility_map_test.cpp
-  visibility/surface_samples_test.cpp LIBS patrol_core)
+  visibility/surface_samples_test.cpp visibility/free_space_test.cpp LIBS patrol_core)
 patrol_unit_test(test_detection detection/change_detector_test.cpp detection/evaluation_test.cpp
   detection/fusion_test.cpp
   detection/report_test.cpp LIBS patrol_core)

@@ -165,6 +165,54 @@ TEST(ChangeDetector, RegistrationErrorWithinTheToleranceRaisesNothing) {
   EXPECT_FALSE(s0.regions.empty());
 }
 
+// A board 6.5 cm in front of wall y = 5 (paper_lab's sliding door), seen by patrol pose B.
+const Eigen::AlignedBox3d kDoor(Eigen::Vector3d(2.6, 4.935, 0.5), Eigen::Vector3d(3.4, 4.955, 1.3));
+
+TEST(FreeSpaceScore, ABoardTheToleranceHidesIsInSpaceTheReferenceSawFree) {
+  Room room = reference_room();
+  room.add("door", kDoor.min(), kDoor.max(), solid({200, 170, 190}));
+  const Scan s = make_scan(room, kPoseB, "B", 8);
+  const auto door = points_of(s, room, "door");
+  ASSERT_GT(door.size(), 100U);
+  // A robot registering worse (6 cm of tolerance): the door is within it of the wall.
+  DetectionParams p;
+  p.registration_tolerance_m = 0.06;
+  const ChangeDetector without(reference().ndt, &reference().visibility, {}, p);
+  const ScanDetection d0 = without.detect(s, kPoseB.T_model_robot());
+  EXPECT_GT(count_label(d0, door, PointLabel::kUnchanged), door.size() * 9 / 10);
+  EXPECT_TRUE(regions_near(d0, kDoor, 0.1).empty());
+
+  p.free_space_appears = true;
+  const ChangeDetector with(reference().ndt, &reference().visibility, {}, p, nullptr,
+                            &reference().free_space);
+  const ScanDetection d = with.detect(s, kPoseB.T_model_robot());
+  // 6.5 cm less the 2 cm margin, the nearest wall return's noise and the wall's slope
+  // across the query's reach: >= 2.1 noise sigmas, a score >= 0.99.
+  EXPECT_GT(count_label(d, door, PointLabel::kAppeared), door.size() * 8 / 10);
+  std::size_t high = 0;
+  for (std::size_t i : door) {
+    EXPECT_GE(d.scores.spatial[i], d.free_space[i]);
+    EXPECT_GE(d.scores.spatial[i], d0.scores.spatial[i]);
+    high += d.free_space[i] >= 0.99F ? 1U : 0U;
+  }
+  EXPECT_GT(high, door.size() * 8 / 10);
+  ASSERT_EQ(regions_near(d, kDoor, 0.1).size(), 1U);
+  EXPECT_EQ(regions_near(d, kDoor, 0.1).front()->kind, RegionKind::kAppeared);
+  EXPECT_GE(d.stats.free_space_points, high);  // and a few elsewhere
+}
+
+TEST(FreeSpaceScore, TheUnchangedRoomHasNoFreeSpaceEvidence) {
+  const Scan s = make_scan(reference_room(), kPoseC, "C", 9);
+  DetectionParams p;
+  p.free_space_appears = true;
+  const ChangeDetector with(reference().ndt, &reference().visibility, {}, p, nullptr,
+                            &reference().free_space);
+  const ScanDetection d = with.detect(s, kPoseC.T_model_robot());
+  EXPECT_GT(d.stats.free_space_queries, d.stats.points * 9 / 10);  // no samples: all asked
+  EXPECT_LT(d.stats.free_space_points, d.stats.points / 1000);
+  EXPECT_TRUE(d.regions.empty()) << d.regions.size();
+}
+
 TEST(ChangeDetector, LabelsAndScoresFillTheDifferenceCloudFields) {
   const ScanDetection& d = patrol().da;
   ASSERT_EQ(d.labels.size(), d.cloud.size());

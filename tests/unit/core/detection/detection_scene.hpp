@@ -14,6 +14,7 @@
 #include "core/detection/change_detector.hpp"
 #include "core/ndt/colour_ndt.hpp"
 #include "core/scan/scan.hpp"
+#include "core/visibility/free_space.hpp"
 #include "core/visibility/visibility_map.hpp"
 #include "tests/support/synthetic_room.hpp"
 
@@ -115,11 +116,21 @@ inline Scan make_scan(const Room& room, const Pose& pose, const std::string& id,
   return s;
 }
 
+/// The free space of this scene's sensor: its 0.5 deg steps need a reach of 0.6 deg,
+/// and its 5 mm noise (poses exact) a margin of 3 x 5 mm + 5 mm.
+inline FreeSpaceParams scene_free_space() {
+  FreeSpaceParams p;
+  p.min_reach_deg = 0.6;
+  p.margin_m = 0.02;
+  return p;
+}
+
 /// The reference model of reference_room() from reference_poses().
 struct Reference {
   ColourNdt ndt;
   VisibilityMap visibility;
   std::vector<ReferenceView> views;
+  FreeSpace free_space{scene_free_space()};
 };
 
 inline std::shared_ptr<const Reference> build_reference(int image_width = 160) {
@@ -135,6 +146,7 @@ inline std::shared_ptr<const Reference> build_reference(int image_width = 160) {
       p = (pose.T_model_robot() * p.cast<double>()).cast<float>();
     }
     ref->visibility.insert_scan(pose.sensor().cast<float>(), in_model.positions);
+    ref->free_space.insert_scan(pose.sensor().cast<float>(), in_model.positions);
     for (std::size_t i = 0; i < s.images.size(); ++i) {
       ref->views.push_back({s.id, static_cast<int>(i), s.images[i].bgr, s.images[i].camera,
                             pose.T_model_robot() * s.images[i].T_robot_camera});
