@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "core/cloud/voxel_filter.hpp"
@@ -131,15 +132,25 @@ TEST(FreeSpace, OneScanCannotMakeEvidence) {
 }
 
 TEST(FreeSpace, RejectsParametersThatMakeNoSense) {
+  // Each refusal names the parameter, so it is refused for its own reason.
+  const auto refused_for = [](const FreeSpaceParams& p) -> std::string {
+    try {
+      FreeSpace f(p);
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "accepted";
+  };
   FreeSpaceParams p;
   p.min_scans = 0;
-  EXPECT_THROW(FreeSpace{p}, std::invalid_argument);
+  EXPECT_NE(refused_for(p).find("min_scans"), std::string::npos) << refused_for(p);
   p = {};
   p.pixel_deg = 0.0;
-  EXPECT_THROW(FreeSpace{p}, std::invalid_argument);
+  EXPECT_NE(refused_for(p).find("pixel_deg"), std::string::npos) << refused_for(p);
   p = {};
   p.margin_m = -0.01;
-  EXPECT_THROW(FreeSpace{p}, std::invalid_argument);
+  EXPECT_NE(refused_for(p).find("margin_m"), std::string::npos) << refused_for(p);
+  EXPECT_EQ(refused_for(FreeSpaceParams{}), "accepted");
 }
 
 }  // namespace
