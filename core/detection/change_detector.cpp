@@ -97,7 +97,7 @@ ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visi
     // so any in-plane orientation of the patch is covered.
     f.half_width = (6.0 * (lambda.array() - floor).max(0.0)).sqrt().matrix().cast<float>();
     if (g.has_colour()) {
-      const double margin = query_.support_tolerance * model.params().spatial_noise_sigma;
+      const double margin = spatial_support_margin(model.params(), query_);
       const Eigen::Array3d extent = 2.0 * (f.half_width.cast<double>().array() + margin);
       f.log_density = static_cast<float>(std::log(static_cast<double>(g.colour_point_count)) -
                                          std::log(extent.prod()));
@@ -273,8 +273,7 @@ Eigen::Vector3f ChangeDetector::estimate_white_balance(const PointCloud& cloud,
   const std::size_t step = std::max<std::size_t>(1, n / want);
   // The spatially explaining candidates of each sample: the own cell's Gaussians with
   // colour whose support (widened by the query's noise allowance) holds the point.
-  const auto margin =
-      static_cast<float>(query_.support_tolerance * model_.params().spatial_noise_sigma);
+  const auto margin = static_cast<float>(spatial_support_margin(model_.params(), query_));
   const NdtGaussian* first = model_.gaussians().data();
   struct Sample {
     Eigen::Vector3f colour;
@@ -479,8 +478,7 @@ template <typename F>
 void ChangeDetector::for_colour_candidates(const Eigen::Vector3f& p, F&& f) const {
   const std::optional<CellIndex> c = model_.cell_of(p);
   if (!c) return;
-  const auto margin =
-      static_cast<float>(query_.support_tolerance * model_.params().spatial_noise_sigma);
+  const auto margin = static_cast<float>(spatial_support_margin(model_.params(), query_));
   const NdtGaussian* first = model_.gaussians().data();
   for (int dx = -1; dx <= 1; ++dx) {
     for (int dy = -1; dy <= 1; ++dy) {

@@ -45,7 +45,7 @@ struct DetectionParams {
   /// colour: d >= 2.1 colour standard deviations (>= ~6 RGB units past the cell's spread).
   float colour_threshold = 0.99F;
   /// A spatially different point within this distance (plus the NDT query's own noise
-  /// allowance, support_tolerance x spatial_noise_sigma) of the support of a reference
+  /// allowance, spatial_tolerance x spatial_noise_sigma) of the support of a reference
   /// Gaussian is taken as unchanged, metres: registration error (up to ~0.5 deg, i.e.
   /// 4 cm at 5 m) moves whole surfaces by more than the 1 cm the NDT resolves. 0: off
   /// (the paper).

@@ -159,7 +159,7 @@ SpatialSupport spatial_support(const NdtGaussian& g, const NdtParams& params) {
 
 double spatial_support_margin(const NdtParams& params, const NdtQueryParams& query) {
   return query.distance == ScoreDistance::kOutsideSupport
-             ? query.support_tolerance * params.spatial_noise_sigma
+             ? query.spatial_tolerance * params.spatial_noise_sigma
              : 0.0;
 }
 
@@ -174,7 +174,7 @@ ColourSupport colour_support(const NdtGaussian& g, const NdtParams& params) {
 
 double colour_support_margin(const NdtParams& params, const NdtQueryParams& query) {
   return query.distance == ScoreDistance::kOutsideSupport
-             ? query.support_tolerance * params.colour_noise_sigma
+             ? query.colour_tolerance * params.colour_noise_sigma
              : 0.0;
 }
 
@@ -340,7 +340,7 @@ EIGEN_STRONG_INLINE Packet at(const float* component, std::size_t value) {
 // One term of the squared distance of ScoreDistance per lane, along principal axis k,
 // for the offsets (dx, dy, dz) from the component's mean: of the Mahalanobis distance
 // (Eq. 6, 7), or with kSupport of the part of the offset beyond the support half-width
-// widened by `margin` (NdtQueryParams::support_tolerance).
+// widened by `margin` (NdtQueryParams::spatial_tolerance or colour_tolerance).
 template <bool kSupport>
 EIGEN_STRONG_INLINE Packet term(const float* c, std::size_t k, const Packet& dx, const Packet& dy,
                                 const Packet& dz, const Packet& margin) {
@@ -508,18 +508,19 @@ void ColourNdt::complete(Candidates& out) const {
 void ColourNdt::score_batch(Batch& batch, Candidates& cand, const NdtQueryParams& q) const {
   assert(cand.count > 0);
   if (q.distance == ScoreDistance::kOutsideSupport) {
-    score_batch<true>(batch, cand, static_cast<float>(q.support_tolerance));
+    score_batch<true>(batch, cand, static_cast<float>(spatial_support_margin(params_, q)),
+                      static_cast<float>(colour_support_margin(params_, q)));
   } else {
-    score_batch<false>(batch, cand, 0.0F);
+    score_batch<false>(batch, cand, 0.0F, 0.0F);
   }
 }
 
 template <bool kSupport>
-void ColourNdt::score_batch(Batch& batch, Candidates& cand, float tolerance) const {
+void ColourNdt::score_batch(Batch& batch, Candidates& cand, float spatial_margin,
+                            float colour_margin) const {
   const Packet inf = ei::pset1<Packet>(kInf);
-  const float spatial_margin = tolerance * static_cast<float>(params_.spatial_noise_sigma);
   const Packet ms = ei::pset1<Packet>(spatial_margin);
-  const Packet mc = ei::pset1<Packet>(tolerance * static_cast<float>(params_.colour_noise_sigma));
+  const Packet mc = ei::pset1<Packet>(colour_margin);
   // The margin widens the support along principal axes: the box along the world axes
   // by up to sqrt(3) times as much.
   const Packet box_margin = ei::pset1<Packet>(std::sqrt(3.0F) * spatial_margin);

@@ -101,7 +101,7 @@ struct SpatialSupport {
 /// The support of g's spatial part in a model of `params`.
 SpatialSupport spatial_support(const NdtGaussian& g, const NdtParams& params);
 /// How far beyond a Gaussian's spatial support the query still explains a point, metres:
-/// support_tolerance x spatial_noise_sigma with kOutsideSupport, 0 with kMahalanobis.
+/// spatial_tolerance x spatial_noise_sigma with kOutsideSupport, 0 with kMahalanobis.
 double spatial_support_margin(const NdtParams& params, const NdtQueryParams& query);
 
 /// Where the query explains a colour (ScoreDistance::kOutsideSupport, docs/ndt.md): the
@@ -117,7 +117,7 @@ struct ColourSupport {
 };
 /// The colour support of g (which must have colour statistics) in a model of `params`.
 ColourSupport colour_support(const NdtGaussian& g, const NdtParams& params);
-/// The query's colour noise allowance, RGB units: support_tolerance x colour_noise_sigma
+/// The query's colour noise allowance, RGB units: colour_tolerance x colour_noise_sigma
 /// with kOutsideSupport, 0 with kMahalanobis.
 double colour_support_margin(const NdtParams& params, const NdtQueryParams& query);
 
@@ -165,7 +165,7 @@ class NdtFormatError : public std::runtime_error {
 class ColourNdt {
  public:
   /// The byte format version serialise() writes and deserialise() reads.
-  static constexpr std::uint32_t kFormatVersion = 3;
+  static constexpr std::uint32_t kFormatVersion = 4;
 
   ColourNdt() : ColourNdt(NdtParams{}, {}) {}
 
@@ -239,7 +239,7 @@ class ColourNdt {
   // when the own cell does not explain them all.
   void score_batch(Batch& batch, Candidates& c, const NdtQueryParams& q) const;
   template <bool kSupport>
-  void score_batch(Batch& batch, Candidates& c, float tolerance) const;
+  void score_batch(Batch& batch, Candidates& c, float spatial_margin, float colour_margin) const;
 
   NdtParams params_;
   std::vector<NdtGaussian> gaussians_;

@@ -442,8 +442,10 @@ void validate(const NdtParams& p) {
           "unknown SplitCriterion");
   require(known(p.query.distance, 2), "unknown ScoreDistance");
   require(known(p.query.neighbours, 3), "unknown NeighbourCandidates");
-  require(std::isfinite(p.query.support_tolerance) && p.query.support_tolerance >= 0.0,
-          "query.support_tolerance must be >= 0");
+  require(std::isfinite(p.query.spatial_tolerance) && p.query.spatial_tolerance >= 0.0,
+          "query.spatial_tolerance must be >= 0");
+  require(std::isfinite(p.query.colour_tolerance) && p.query.colour_tolerance >= 0.0,
+          "query.colour_tolerance must be >= 0");
 }
 
 namespace {

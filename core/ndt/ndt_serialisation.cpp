@@ -113,7 +113,8 @@ std::vector<std::uint8_t> ColourNdt::serialise() const {
   w.f64(p.max_eigenvalue_ratio);
   w.u8(static_cast<std::uint8_t>(p.query.neighbours));
   w.u8(static_cast<std::uint8_t>(p.query.distance));
-  w.f64(p.query.support_tolerance);
+  w.f64(p.query.spatial_tolerance);
+  w.f64(p.query.colour_tolerance);
   w.u64(gaussians_.size());
   for (const NdtGaussian& g : gaussians_) {
     w.i32(g.cell.x);
@@ -190,7 +191,8 @@ ColourNdt ColourNdt::deserialise(std::span<const std::uint8_t> bytes) {
   p.max_eigenvalue_ratio = r.f64();
   p.query.neighbours = static_cast<NeighbourCandidates>(r.u8());
   p.query.distance = static_cast<ScoreDistance>(r.u8());
-  p.query.support_tolerance = r.f64();
+  p.query.spatial_tolerance = r.f64();
+  p.query.colour_tolerance = r.f64();
   try {
     validate(p);
   } catch (const std::invalid_argument& e) {

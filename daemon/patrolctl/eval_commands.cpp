@@ -259,9 +259,12 @@ int eval_scene(const std::vector<std::string>& args) {
       "DetectionParams::vanished_max_share)")(
       "min-region-points", po::value<std::size_t>(),
       "members a region of any kind needs (default: DetectionParams::min_region_points)")(
-      "support-tolerance", po::value<double>(),
-      "the NDT query's noise allowance beyond a support, in noise-floor sigmas (default: "
-      "the model's NdtQueryParams::support_tolerance)");
+      "spatial-tolerance", po::value<double>(),
+      "the NDT query's noise allowance beyond a spatial support, in noise-floor sigmas "
+      "(default: the model's NdtQueryParams::spatial_tolerance)")(
+      "colour-tolerance", po::value<double>(),
+      "the NDT query's noise allowance beyond a colour support, in noise-floor sigmas "
+      "(default: the model's NdtQueryParams::colour_tolerance)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
              "patrolctl eval --scene FILE [--variant NAME] --json OUT [--work DIR] "
@@ -349,15 +352,19 @@ int eval_scene(const std::vector<std::string>& args) {
   } else if (estimator != "ransac") {
     throw UsageError("--estimator: must be ransac or trimmed-svd, got '" + estimator + "'");
   }
-  if (vm.count("own-cell") != 0 || vm.count("support-tolerance") != 0) {
+  if (vm.count("own-cell") != 0 || vm.count("spatial-tolerance") != 0 ||
+      vm.count("colour-tolerance") != 0) {
     NdtQueryParams q = model.ndt().params().query;
     if (vm.count("own-cell") != 0) q.neighbours = NeighbourCandidates::kOwnCell;
-    if (vm.count("support-tolerance") != 0) {
-      q.support_tolerance = vm["support-tolerance"].as<double>();
-      if (!(q.support_tolerance >= 0.0 && q.support_tolerance <= 10.0)) {
-        throw UsageError("--support-tolerance: must be in 0..10 noise sigmas");
+    const auto tolerance = [&](const char* name, double& field) {
+      if (vm.count(name) == 0) return;
+      field = vm[name].as<double>();
+      if (!(field >= 0.0 && field <= 10.0)) {
+        throw UsageError(std::string("--") + name + ": must be in 0..10 noise sigmas");
       }
-    }
+    };
+    tolerance("spatial-tolerance", q.spatial_tolerance);
+    tolerance("colour-tolerance", q.colour_tolerance);
     options.detection.query = q;
   }
   if (vm.count("no-tolerance") != 0) options.detection.registration_tolerance_m = 0.0;
@@ -502,8 +509,10 @@ int eval_scene(const std::vector<std::string>& args) {
         {"vanished_max_share", options.detection.vanished_max_share},
         {"vanished_min_expected", options.detection.vanished_min_expected},
         {"min_region_points", options.detection.min_region_points},
-        {"support_tolerance",
-         options.detection.query.value_or(model.ndt().params().query).support_tolerance},
+        {"spatial_tolerance",
+         options.detection.query.value_or(model.ndt().params().query).spatial_tolerance},
+        {"colour_tolerance",
+         options.detection.query.value_or(model.ndt().params().query).colour_tolerance},
         {"estimator", estimator},
         {"seed", seed}}},
       {"rules",

@@ -196,7 +196,8 @@ TEST(NdtQuery, NoisyResamplingOfAnUnchangedWallScoresLow) {
   // channel's noise is ~1 floor sigma, d^2 ~ 2 summed over 3 channels. Measured: mean
   // colour score 0.70, 76% above 0.5.
   NdtQueryParams strict;
-  strict.support_tolerance = 0.0;
+  strict.spatial_tolerance = 0.0;
+  strict.colour_tolerance = 0.0;
   const std::array<double, 3> without = stats(strict);
   EXPECT_GT(without[1], 0.5);
   EXPECT_GT(without[2], 0.4);
@@ -214,8 +215,8 @@ NdtBuildResult rectangle_model(std::uint32_t seed) {
 TEST(NdtQuery, SupportOfARectangleEndsAtItsEdge) {
   // A 0.3 x 0.45 m rectangle (the floor at z = 0.25 between x = 0.05 and 0.35) inside
   // one 0.5 m cell, 3 mm noise. Its support is where the reference had points: it ends
-  // at x = 0.35, plus the 2-sigma tolerance (2 cm). The second-moment width sqrt(6) s,
-  // s = 0.3 / sqrt(12), would end 6.2 cm past the edge (8.2 cm with the tolerance).
+  // at x = 0.35, plus the 1.5-sigma tolerance (1.5 cm). The second-moment width sqrt(6) s,
+  // s = 0.3 / sqrt(12), would end 6.2 cm past the edge (7.7 cm with the tolerance).
   const NdtBuildResult r = rectangle_model(17);
   ASSERT_EQ(r.stats.gaussians, 1U);
   const NdtGaussian& g = r.model.gaussians()[0];
@@ -231,9 +232,9 @@ TEST(NdtQuery, SupportOfARectangleEndsAtItsEdge) {
   };
   // Inside the support and the tolerance: exactly explained.
   EXPECT_EQ(score_at(0.20), 0.0);
-  EXPECT_EQ(score_at(0.35 + 0.019), 0.0);
+  EXPECT_EQ(score_at(0.35 + 0.014), 0.0);
   // 1 cm past the tolerance, no longer.
-  EXPECT_GT(score_at(0.35 + 0.03), 0.0);
+  EXPECT_GT(score_at(0.35 + 0.025), 0.0);
   // 3 cm past it, d^2 is that of the excess along the rectangle's x axis, s^2 = 0.3^2 /
   // 12 (taken from the fitted covariance): 1 - exp(-0.03^2 / s^2) = 0.11, if its principal
   // axes were exactly x and y. Sampling turns them by a degree or two, and the box along
@@ -243,7 +244,7 @@ TEST(NdtQuery, SupportOfARectangleEndsAtItsEdge) {
   const double s2x = static_cast<double>(g.covariance(0, 0));
   const double s2y = static_cast<double>(g.covariance(1, 1));
   const double beyond = 0.03;
-  const double s = score_at(0.35 + 0.02 + beyond);
+  const double s = score_at(0.35 + 0.015 + beyond);
   EXPECT_GT(s, 0.95 * (1.0 - std::exp(-beyond * beyond / s2y)));
   EXPECT_LT(s, 1.05 * (1.0 - std::exp(-beyond * beyond / s2x)));
   // The second-moment width would have explained it: 5 cm past the edge is inside it.
@@ -261,7 +262,7 @@ TEST(NdtQuery, SpatialSupportIsWhatTheQueryScoresAgainst) {
   const SpatialSupport s = spatial_support(g, r.model.params());
   const NdtQueryParams own{NeighbourCandidates::kOwnCell, ScoreDistance::kOutsideSupport};
   const auto margin = static_cast<float>(spatial_support_margin(r.model.params(), own));
-  EXPECT_FLOAT_EQ(margin, 0.02F);
+  EXPECT_FLOAT_EQ(margin, 0.015F);
   std::uniform_real_distribution<float> u(0.0F, 0.5F);
   std::uniform_real_distribution<float> across(-0.06F, 0.06F);
   std::size_t inside = 0;
@@ -321,6 +322,35 @@ TEST(NdtQuery, ColourSupportIsWhatTheQueryScoresAgainst) {
   }
   EXPECT_GT(inside, 100U);
   EXPECT_GT(outside, 100U);
+}
+
+TEST(NdtQuery, SpatialAndColourAllowancesAreApart) {
+  // Each tolerance widens its own support only. On the floor (plane fit ~0.1 mm, no
+  // thickness beyond its Gaussian noise, across sigma = the 1 cm floor), a point 2.5 cm
+  // above it is 1 cm past the default 1.5-sigma band, score 1 - exp(-1); with 2 sigmas
+  // 0.5 cm past it, 1 - exp(-0.25). A colour 8 units off the uniform grey (colour
+  // covariance at the 3-unit floor, no spread beyond it) lies inside the 2-sigma
+  // ellipsoid (semi-axes sqrt(3) x 6) and outside the 1-sigma one: d_c^2 =
+  // (1 - 5.196 / 8)^2 x 64 / 9, score 0.58.
+  std::mt19937 rng(23);
+  const NdtBuildResult r = build_colour_ndt(floor_cloud(rng));
+  const Eigen::Vector3f above(0.75F, 0.75F, 0.275F);
+  const Rgb tinted{136, 128, 128};
+  const auto at = [&](double spatial, double colour) {
+    NdtQueryParams q;
+    q.spatial_tolerance = spatial;
+    q.colour_tolerance = colour;
+    return r.model.score(above, &tinted, q);
+  };
+  const NdtPointScore defaults = r.model.score(above, &tinted);
+  EXPECT_NEAR(defaults.spatial, 1.0 - std::exp(-1.0), 0.03);
+  EXPECT_EQ(defaults.colour, 0.0F);
+  const NdtPointScore wider = at(2.0, 2.0);
+  EXPECT_NEAR(wider.spatial, 1.0 - std::exp(-0.25), 0.03);
+  EXPECT_EQ(wider.colour, 0.0F);
+  const NdtPointScore narrow_colour = at(1.5, 1.0);
+  EXPECT_EQ(narrow_colour.spatial, defaults.spatial);
+  EXPECT_NEAR(narrow_colour.colour, 0.58, 0.03);
 }
 
 TEST(NdtQuery, SquarePatchEndsAtItsEdgesWhateverItsAxes) {

@@ -306,12 +306,12 @@ TEST(NdtBuild, IdenticalPointsGiveTheFloorCovariance) {
   EXPECT_LT((g.colour_covariance.cast<double>() - cfloor * Eigen::Matrix3d::Identity()).norm(),
             1e-5);
   // The point itself is explained, and so is anything within the query's tolerance of
-  // 2 floor-sigmas (2 cm; the support of a point is empty). 3 sigmas off is 1 sigma
+  // 1.5 floor-sigmas (1.5 cm; the support of a point is empty). 2.5 sigmas off is 1 sigma
   // beyond: d^2 = 1, 1 - exp(-1) = 0.632 (float rounding of the offset: 1e-4); 5 sigmas
-  // off, d^2 = 9.
+  // off, d^2 = 12.25.
   EXPECT_LT(r.model.score({0.3F, 0.2F, 0.1F}, &kGrey).spatial, 1e-6F);
-  EXPECT_LT(r.model.score({0.319F, 0.2F, 0.1F}, &kGrey).spatial, 1e-6F);
-  EXPECT_NEAR(r.model.score({0.33F, 0.2F, 0.1F}, &kGrey).spatial, 1.0 - std::exp(-1.0), 1e-4);
+  EXPECT_LT(r.model.score({0.314F, 0.2F, 0.1F}, &kGrey).spatial, 1e-6F);
+  EXPECT_NEAR(r.model.score({0.325F, 0.2F, 0.1F}, &kGrey).spatial, 1.0 - std::exp(-1.0), 1e-4);
   EXPECT_GT(r.model.score({0.35F, 0.2F, 0.1F}, &kGrey).spatial, 0.999F);
 }
 
@@ -336,12 +336,12 @@ TEST(NdtBuild, RatioCapConditionsLargeCellsWithoutThickeningThem) {
   const NdtBuildResult floored = build_colour_ndt(cloud, params);
   EXPECT_NEAR(smallest_sigma(floored.model.gaussians()[0].covariance), params.spatial_noise_sigma,
               1e-5);
-  // The cap conditions the inverse but is not extent: 4 cm off the wall is 2 cm beyond
-  // the 2-sigma tolerance band, d^2 = 0.02^2 / 3.2e-4 = 1.25, score 0.71 (it would be 0
+  // The cap conditions the inverse but is not extent: 3.5 cm off the wall is 2 cm beyond
+  // the 1.5-sigma tolerance band, d^2 = 0.02^2 / 3.2e-4 = 1.25, score 0.71 (it would be 0
   // if the raised variance counted as support: half-width sqrt(6 x 2.2e-4) = 3.6 cm).
   // With the floor alone, d^2 = 0.02^2 / 1e-4 = 4, score 0.98. Tolerances: the fitted
   // plane's offset (~0.1 mm) moves d^2 by ~1%.
-  const Eigen::Vector3f off(1.0F, 1.0F, 1.04F);
+  const Eigen::Vector3f off(1.0F, 1.0F, 1.035F);
   EXPECT_NEAR(capped.model.score(off, &kGrey).spatial, 1.0 - std::exp(-1.25), 0.02);
   EXPECT_NEAR(floored.model.score(off, &kGrey).spatial, 1.0 - std::exp(-4.0), 0.01);
   // On the wall both explain the point.

@@ -47,7 +47,7 @@ double spatial_distance2(const Eigen::Vector3d& x, const NdtGaussian& g, const N
   const Axes a = axes_of(g.covariance, p.spatial_noise_sigma, p);
   const Eigen::Vector3d d = x - g.mean.cast<double>();
   const Eigen::Vector3d y = a.to_axes * d;
-  const double margin = p.query.support_tolerance * p.spatial_noise_sigma;
+  const double margin = p.query.spatial_tolerance * p.spatial_noise_sigma;
   double d2 = 0.0;
   for (int k = 0; k < 3; ++k) {
     double u = y[k];
@@ -83,7 +83,7 @@ double colour_distance2(const Eigen::Vector3d& x, const NdtGaussian& g, const Nd
   for (int k = 0; k < 3; ++k) {
     m2 += y[k] * y[k] / a.lambda[k];
     const double semi =
-        std::sqrt(3.0) * (a.w[k] + p.query.support_tolerance * p.colour_noise_sigma);
+        std::sqrt(3.0) * (a.w[k] + p.query.colour_tolerance * p.colour_noise_sigma);
     r2 += semi > 0.0 ? y[k] * y[k] / (semi * semi) : (y[k] == 0.0 ? 0.0 : 1e30);
   }
   if (distance != ScoreDistance::kOutsideSupport) return m2;

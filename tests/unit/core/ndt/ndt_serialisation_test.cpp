@@ -29,7 +29,8 @@ ColourNdt sample_model() {
   p.colour_split_criterion = SplitCriterion::kVariance;
   p.max_eigenvalue_ratio = 500.0;
   p.query.neighbours = NeighbourCandidates::kNearCorner;
-  p.query.support_tolerance = 1.5;
+  p.query.spatial_tolerance = 1.25;
+  p.query.colour_tolerance = 1.75;
   return build_colour_ndt(cloud, p).model;
 }
 
@@ -56,12 +57,13 @@ TEST(NdtSerialisation, RoundTripIsExact) {
   EXPECT_EQ(back.params().colour_split_criterion, SplitCriterion::kVariance);
   EXPECT_EQ(back.params().max_eigenvalue_ratio, 500.0);
   EXPECT_EQ(back.params().query.neighbours, NeighbourCandidates::kNearCorner);
-  EXPECT_EQ(back.params().query.support_tolerance, 1.5);
+  EXPECT_EQ(back.params().query.spatial_tolerance, 1.25);
+  EXPECT_EQ(back.params().query.colour_tolerance, 1.75);
   EXPECT_EQ(back.cell_count(), model.cell_count());
   EXPECT_EQ(back.serialise(), bytes);
   // Compact: header + params + at most 144 bytes per Gaussian (108 without colour, of
   // which 52 are the extents of its points).
-  EXPECT_LE(bytes.size(), 100U + 144U * model.gaussians().size());
+  EXPECT_LE(bytes.size(), 108U + 144U * model.gaussians().size());
   for (std::size_t i = 0; i < model.gaussians().size(); ++i) {
     EXPECT_EQ(back.gaussians()[i].extent_low, model.gaussians()[i].extent_low);
     EXPECT_EQ(back.gaussians()[i].box_high, model.gaussians()[i].box_high);
@@ -117,9 +119,9 @@ TEST(NdtSerialisation, RejectsCorruptedBytes) {
   b[0] = 'X';
   EXPECT_EQ(kind_of(b), Kind::kBadMagic);
   b = good;
-  b[4] = 2;  // version 2: no extents (the model must be built again)
+  b[4] = 3;  // version 3: one tolerance for both supports (the model must be built again)
   EXPECT_EQ(kind_of(b), Kind::kUnsupportedVersion);
-  b[4] = 4;
+  b[4] = 5;
   EXPECT_EQ(kind_of(b), Kind::kUnsupportedVersion);
   // Any single flipped bit of the payload: CRC-32 detects all of them.
   for (std::size_t at : {std::size_t{20}, good.size() / 2, good.size() - 1}) {
@@ -131,18 +133,18 @@ TEST(NdtSerialisation, RejectsCorruptedBytes) {
   b.push_back(0);
   EXPECT_EQ(kind_of(b), Kind::kInvalid);  // trailing byte
 
-  // Sealed but wrong content: the first Gaussian's covariance xx (payload offset 107:
-  // 71 bytes of parameters, 8 of count, 12 of cell, 4 of points, 12 of mean) set to -1.
+  // Sealed but wrong content: the first Gaussian's covariance xx (payload offset 115:
+  // 79 bytes of parameters, 8 of count, 12 of cell, 4 of points, 12 of mean) set to -1.
   b = good;
   const float minus_one = -1.0F;
-  std::memcpy(b.data() + 20 + 107, &minus_one, 4);
+  std::memcpy(b.data() + 20 + 115, &minus_one, 4);
   reseal(b);
   EXPECT_EQ(kind_of(b), Kind::kInvalid);
-  // The first Gaussian's extent_low.x (payload offset 131: 24 bytes of covariance
+  // The first Gaussian's extent_low.x (payload offset 139: 24 bytes of covariance
   // after it) set to +1: the support would not hold the mean.
   b = good;
   const float plus_one = 1.0F;
-  std::memcpy(b.data() + 20 + 131, &plus_one, 4);
+  std::memcpy(b.data() + 20 + 139, &plus_one, 4);
   reseal(b);
   EXPECT_EQ(kind_of(b), Kind::kInvalid);
   // An unknown split criterion (payload offset 13).
