@@ -30,6 +30,22 @@ struct ColouriseParams {
   /// grazing angle (the floor a few metres away).
   double occlusion_tolerance_m = 0.10;
   double occlusion_tolerance_rel = 0.05;
+  /// Laser-shadow test: behind every laser return lies space the laser never saw. The
+  /// camera, off the laser by the baseline b (calibration), sees that space as a band
+  /// leaving the return's pixel away from the laser's side, b f (1 / d_return - 1 / d)
+  /// pixels long at depth d. A point whose camera ray crosses such a band nearer than the
+  /// point by more than the occlusion tolerance is seen through unseen space (a shelf
+  /// board's top between the laser's and the camera's heights, the laser's ray passing
+  /// under it), so its colour there is not confirmed and the next image is tried. The
+  /// z-buffer above cannot see this: the board's nearest return can lie more than a
+  /// neighbourhood away (measured 9-36 px on reading_room). Off: the z-buffer test alone.
+  bool laser_shadow = true;
+  /// How far across the band a return's shadow reaches on either side of its pixel:
+  /// the laser's rays pass between samples too, so a return stands for the gap to its
+  /// neighbours. 4 px is the widest gap between two beams of one line (0.25 deg at
+  /// f = 914 px, the default camera), the spacing across a band when the camera is above
+  /// or below the laser, as on the default rig.
+  double shadow_half_width_px = 4.0;
   /// When the image whose centre a point projects nearest to cannot see it, try the next
   /// nearest image that can (true), or leave the point uncoloured (false).
   bool try_other_images = true;
@@ -47,6 +63,7 @@ struct ColouriseStats {
   std::size_t points = 0;                     ///< points in the scan
   std::size_t coloured = 0;                   ///< points with a colour
   std::size_t occluded = 0;                   ///< in some image, but hidden from the camera in all
+  std::size_t laser_shadow_refused = 0;       ///< an image refused by the laser-shadow test alone
   std::size_t outside_images = 0;             ///< in no image at all
   std::vector<std::size_t> points_per_sweep;  ///< laser points made from each sweep
 };

@@ -19,11 +19,12 @@ int scan_colourise(const std::vector<std::string>& args) {
       "scan", po::value(&k)->required(), "scan index K (0-based, recording order)")(
       "out", po::value<std::string>()->required(), "PLY file to write")(
       "frame", po::value<std::string>(), "robot (default), odom, or world (ground truth)")(
-      "decimate", po::value(&decimate), "keep every N-th point (default 1: all)");
+      "decimate", po::value(&decimate), "keep every N-th point (default 1: all)")(
+      "no-laser-shadow", "occlusion by the z-buffer alone (ColouriseParams::laser_shadow off)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
              "patrolctl scan colourise --dataset DIR --scan K --out FILE.ply [--frame F] "
-             "[--decimate N]"))
+             "[--decimate N] [--no-laser-shadow]"))
     return 0;
   dir = option(vm, "dataset");
   out = option(vm, "out");
@@ -38,7 +39,9 @@ int scan_colourise(const std::vector<std::string>& args) {
   }
   const RawScan raw = reader.read(static_cast<std::size_t>(k));
   const auto t0 = std::chrono::steady_clock::now();
-  ColouriseResult r = colourise_scan(raw, reader.info().calibration);
+  ColouriseParams params;
+  params.laser_shadow = vm.count("no-laser-shadow") == 0;
+  ColouriseResult r = colourise_scan(raw, reader.info().calibration, params);
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   PointCloud cloud = std::move(r.scan.points);
@@ -64,6 +67,7 @@ int scan_colourise(const std::vector<std::string>& args) {
   std::cout << "scan " << raw.id << ": " << s.points << " points" << per_sweep << " (" << s.lines
             << " lines, " << s.lines_without_tilt << " without tilt), " << s.coloured
             << " coloured (" << coloured << " %), " << s.occluded << " hidden from the camera, "
+            << s.laser_shadow_refused << " refused by the laser shadow in some image, "
             << s.outside_images << " outside every image; colourised in " << ms << " ms; wrote "
             << cloud.size() << " points to " << out << "\n";
   return 0;

@@ -24,7 +24,8 @@ patrol_unit_test(test_model_serialisation model/model_serialisation_test.cpp
   LIBS patrol_core opencv_imgcodecs)
 patrol_unit_test(test_raw_scan scan/raw_scan_test.cpp LIBS patrol_core)
 patrol_unit_test(test_calibration scan/calibration_test.cpp LIBS patrol_core)
-patrol_unit_test(test_colourise scan/colourise_test.cpp LIBS patrol_core)
+patrol_unit_test(test_colourise scan/colourise_test.cpp scan/laser_shadow_test.cpp
+  LIBS patrol_core)
 patrol_unit_test(test_scan_serialisation scan/scan_serialisation_test.cpp LIBS patrol_core)
 patrol_unit_test(test_visibility_map visibility/visibility_map_test.cpp
   visibility/surface_samples_test.cpp visibility/free_space_test.cpp LIBS patrol_core)
