@@ -54,11 +54,12 @@ struct ShadowBuffer {
   int length = 0;                ///< pixels along the walked axis; 0: no test
   std::vector<float> inv_depth;  ///< length x strips: largest shadow inverse depth, 1/m
 
+  /// At a pixel inside the image (so that truncation rounds and floors).
   float at(const Eigen::Vector2d& px) const {
     const double a = along_v ? px.y() : px.x();
     const double x = along_v ? px.x() : px.y();
-    const int i = std::clamp(static_cast<int>(std::lround(a)), 0, length - 1);
-    const int s = std::clamp(static_cast<int>(std::floor((x + 0.5) / strip_px)), 0, strips - 1);
+    const int i = std::clamp(static_cast<int>(a + 0.5), 0, length - 1);
+    const int s = std::clamp(static_cast<int>(x + 0.5) / strip_px, 0, strips - 1);
     return inv_depth[cell_index(i, s, strips)];
   }
 };
@@ -147,6 +148,7 @@ ShadowBuffer build_shadow_buffer(const std::vector<Eigen::Vector3d>& uvz, const 
   b.inv_depth.assign(static_cast<std::size_t>(b.length) * static_cast<std::size_t>(b.strips), 0.0F);
   const double first = w.dir > 0 ? 0.0 : b.length - 1.0;
   const double half = std::max(0.0, params.shadow_half_width_px);
+  const double across_end = across_px - 0.5;
   for (const Eigen::Vector3d& p : uvz) {
     if (p.z() <= kMinDepth) continue;
     double a = w.along_v ? p.y() : p.x();
@@ -161,10 +163,10 @@ ShadowBuffer build_shadow_buffer(const std::vector<Eigen::Vector3d>& uvz, const 
       a = first;
     }
     if (inv <= 0.0 || a < -0.5 || a >= b.length - 0.5) continue;
-    const int i = std::clamp(static_cast<int>(std::lround(a)), 0, b.length - 1);
-    const int s0 = std::max(0, static_cast<int>(std::floor((x - half + 0.5) / b.strip_px)));
-    const int s1 =
-        std::min(b.strips - 1, static_cast<int>(std::floor((x + half + 0.5) / b.strip_px)));
+    if (x + half < -0.5 || x - half >= across_end) continue;
+    const int i = std::min(static_cast<int>(a + 0.5), b.length - 1);
+    const int s0 = static_cast<int>(std::max(0.0, x - half + 0.5)) / b.strip_px;
+    const int s1 = std::min(b.strips - 1, static_cast<int>(x + half + 0.5) / b.strip_px);
     for (int s = s0; s <= s1; ++s) {
       float& cell = b.inv_depth[cell_index(i, s, b.strips)];
       cell = std::max(cell, static_cast<float>(inv));
