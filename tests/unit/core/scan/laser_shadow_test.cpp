@@ -78,8 +78,8 @@ Rgb colour_of(Surface s) {
 }
 
 /// One sweep from tilt -10 (up) to +30 deg (down) in lines 0.5 deg apart, 281 beams each
-/// over +-35 deg at 0.25 deg (the default rig's steps), and one image at pan 0, tilt 0.
-RawScan record(const World& world, const Calibration& calib) {
+/// over +-35 deg at 0.25 deg (the default rig's steps), and one image at pan 0.
+RawScan record(const World& world, const Calibration& calib, double image_tilt_deg = 0.0) {
   RawScan raw;
   RawSweep sweep;
   for (int k = 0; k <= 16; ++k) sweep.pantilt.push_back({0.25 * k, 0.0, -10.0 + 10.0 * 0.25 * k});
@@ -102,7 +102,7 @@ RawScan record(const World& world, const Calibration& calib) {
   raw.sweeps.push_back(sweep);
 
   const PinholeCamera& cam = calib.camera;
-  const Transform T_rc = T_robot_camera(calib, 0.0, 0.0);
+  const Transform T_rc = T_robot_camera(calib, 0.0, image_tilt_deg);
   cv::Mat bgr(cam.height, cam.width, CV_8UC3);
   for (int v = 0; v < cam.height; ++v) {
     for (int u = 0; u < cam.width; ++u) {
@@ -111,7 +111,7 @@ RawScan record(const World& world, const Calibration& calib) {
       bgr.at<cv::Vec3b>(v, u) = cv::Vec3b(c.b, c.g, c.r);
     }
   }
-  raw.images.push_back({bgr, 0.0, {0.0, 0.0, 0.0}});
+  raw.images.push_back({bgr, 0.0, {0.0, 0.0, image_tilt_deg}});
   return raw;
 }
 
@@ -131,8 +131,8 @@ struct WallCounts {
 /// shadow of the board's edge (+0.03 m, and 3 cm of margin) or below where the camera's ray
 /// grazes the board's near edge (-0.43 m, and 7 cm: the z-buffer's reach there).
 WallCounts count(const World& world, const Calibration& calib, const ColouriseParams& params,
-                 const Eigen::Vector3d& axis) {
-  const ColouriseResult r = colourise_scan(record(world, calib), calib, params);
+                 const Eigen::Vector3d& axis, double image_tilt_deg = 0.0) {
+  const ColouriseResult r = colourise_scan(record(world, calib, image_tilt_deg), calib, params);
   const PointCloud& cloud = r.scan.points;
   const auto& ids = cloud.field(kObjectIdField)->values;
   const Transform T_rc = r.scan.images.at(0).T_robot_camera;
@@ -214,6 +214,23 @@ TEST(LaserShadow, WallSeenPastAnOpenBoardDoesNotTakeTheBoardsColour) {
     EXPECT_EQ(before.clear_coloured, before.clear);
     EXPECT_EQ(after.clear_coloured, after.clear);
   }
+}
+
+TEST(LaserShadow, ABoardBelowTheImageStillShadowsIntoIt) {
+  // Tilted 20 deg up (the camera swings back with the head), the image ends 37 px above
+  // the board's front edge and shows 25 px of the board's top, where the laser sees the
+  // wall. No board return lands in the image, so the z-buffer has nothing to offer and
+  // only the shadow entering at the image's bottom row can refuse the wall there.
+  const Rig rig = rigs().front();
+  ColouriseParams off;
+  off.laser_shadow = false;
+  const WallCounts before = count(rig.world, rig.calib, off, rig.axis, -20.0);
+  const WallCounts after = count(rig.world, rig.calib, {}, rig.axis, -20.0);
+  ASSERT_GT(before.hidden, 400U);  // 522 on two of the sweep's lines
+  EXPECT_EQ(before.hidden_green, before.hidden);
+  EXPECT_EQ(after.hidden_coloured, 0U);
+  ASSERT_GT(before.clear, 4000U);  // 4916
+  EXPECT_EQ(after.clear_coloured, before.clear_coloured);
 }
 
 TEST(LaserShadow, PlainWallAndFloorKeepEveryColour) {
