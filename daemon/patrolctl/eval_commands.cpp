@@ -235,6 +235,9 @@ int eval_scene(const std::vector<std::string>& args) {
       "confirm passes through reference surfaces by the NDT Gaussians alone, not the "
       "reference returns")("no-free-space",
                            "no free-space score from the reference rays (FreeSpace)")(
+      "no-laser-shadow",
+      "colourise by the z-buffer alone (ColouriseParams::laser_shadow off), tour and patrol; "
+      "the model must be built again (no --reuse-model)")(
       "free-space-appears",
       "label points the reference saw free as appeared, whatever the registration "
       "tolerance (DetectionParams::free_space_appears)")(
@@ -269,7 +272,8 @@ int eval_scene(const std::vector<std::string>& args) {
              "[--reuse-poses] [--no-scan-outputs] [--no-white-balance] [--no-pass-samples] "
              "[--vanished-colours] [--vanished-max-share S] [--vanished-min-expected N] "
              "[--min-region-points N] [--no-free-space] [--free-space-appears] "
-             "[--free-space-margin M] [--free-space-agree N] [--free-space-scans N]")) {
+             "[--free-space-margin M] [--free-space-agree N] [--free-space-scans N] "
+             "[--no-laser-shadow]")) {
     return 0;
   }
   const auto t_all = Clock::now();
@@ -313,8 +317,11 @@ int eval_scene(const std::vector<std::string>& args) {
     timing["model_build_s"] = nullptr;
   } else {
     const auto t0 = Clock::now();
-    model_build({"--dataset", tour_dir.string(), "--out", model_file.string(), "--json",
-                 model_json.string()});
+    std::vector<std::string> build_args = {"--dataset", tour_dir.string(),
+                                           "--out",     model_file.string(),
+                                           "--json",    model_json.string()};
+    if (vm.count("no-laser-shadow") != 0) build_args.emplace_back("--no-laser-shadow");
+    model_build(build_args);
     timing["model_build_s"] = seconds_since(t0);
   }
   const ReferenceModel model = deserialise_model(read_file(model_file.string(), "--model"));
@@ -364,6 +371,7 @@ int eval_scene(const std::vector<std::string>& args) {
   if (vm.count("no-white-balance") != 0) options.detection.white_balance = false;
   if (vm.count("no-pass-samples") != 0) options.detection.pass_interior_margin_m = -1.0;
   options.use_free_space = vm.count("no-free-space") == 0;
+  options.colourise.laser_shadow = vm.count("no-laser-shadow") == 0;
   if (vm.count("free-space-appears") != 0) options.detection.free_space_appears = true;
   if (vm.count("free-space-margin") != 0) {
     options.free_space.margin_m = vm["free-space-margin"].as<double>();
@@ -488,7 +496,8 @@ int eval_scene(const std::vector<std::string>& args) {
       {"scene", scene.name},
       {"variant", variant},
       {"options",
-       {{"visibility", options.use_visibility},
+       {{"laser_shadow", options.colourise.laser_shadow},
+        {"visibility", options.use_visibility},
         {"neighbour_cells", vm.count("own-cell") == 0},
         {"registration_tolerance_m", options.detection.registration_tolerance_m},
         {"white_balance", options.detection.white_balance},

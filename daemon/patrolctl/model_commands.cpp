@@ -63,11 +63,13 @@ int model_build(const std::vector<std::string>& args) {
       "max-features", po::value(&max_features),
       "keep at most N SIFT keypoints per scan, the strongest of each image (default 7000; 0: all)")(
       "sift-max-width", po::value(&max_width),
-      "reduce wider images to this width before SIFT (default 640; 0: never)");
+      "reduce wider images to this width before SIFT (default 640; 0: never)")(
+      "no-laser-shadow", "colourise by the z-buffer alone (ColouriseParams::laser_shadow off)");
   po::variables_map vm;
   if (!parse(args, opt, vm,
              "patrolctl model build --dataset DIR (--out MODEL | --db FILE --name NAME) "
-             "[--json OUT] [--sift-contrast C] [--max-features N] [--sift-max-width W]")) {
+             "[--json OUT] [--sift-contrast C] [--max-features N] [--sift-max-width W] "
+             "[--no-laser-shadow]")) {
     return 0;
   }
   if (!(contrast > 0.0)) throw UsageError("--sift-contrast: must be positive");
@@ -88,6 +90,8 @@ int model_build(const std::vector<std::string>& args) {
   params.features.contrast_threshold = contrast;
   params.features.max_features_per_scan = max_features;
   params.features.sift_max_width_px = max_width;
+  ColouriseParams colourise_params;
+  colourise_params.laser_shadow = vm.count("no-laser-shadow") == 0;
   ReferenceModelBuilder builder(params);
   Progress progress("building", static_cast<int>(reader.size()));
   nlohmann::json steps = nlohmann::json::array();
@@ -96,7 +100,7 @@ int model_build(const std::vector<std::string>& args) {
   for (std::size_t k = 0; k < reader.size(); ++k) {
     progress.update(static_cast<int>(k), "reading " + reader.scan_ids()[k]);
     const RawScan raw = reader.read(k);
-    Scan scan = colourise(raw, reader.info().calibration);
+    Scan scan = colourise(raw, reader.info().calibration, colourise_params);
     progress.update(static_cast<int>(k), "features of " + raw.id);
     auto t0 = Clock::now();
     ScanFeatures features = extract_features(scan, params.features);

@@ -265,7 +265,7 @@ PatrolRun run_patrol(const ReferenceModel& model, const DatasetReader& patrol,
     progress.update(static_cast<int>(k), "reading " + patrol.scan_ids()[k]);
     const RawScan raw = patrol.read(k);
     t0 = Clock::now();
-    const Scan scan = colourise(raw, patrol.info().calibration);
+    const Scan scan = colourise(raw, patrol.info().calibration, options.colourise);
     const double colourise_s_k = seconds_since(t0);
     colourise_s += colourise_s_k;
     progress.update(static_cast<int>(k), "registering " + raw.id);

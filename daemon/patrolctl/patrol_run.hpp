@@ -16,12 +16,15 @@
 #include "core/detection/change_detector.hpp"
 #include "core/detection/fusion.hpp"
 #include "core/model/reference_model.hpp"
+#include "core/scan/colourise.hpp"
 #include "core/visibility/visibility_map.hpp"
 #include "hardware/dataset/dataset.hpp"
 
 namespace patrol::cli {
 
 struct PatrolRunOptions {
+  /// How the patrol scans are coloured (the tour's model was coloured by `model build`).
+  ColouriseParams colourise;
   DetectionParams detection;
   FusionParams fusion;
   VisibilityParams visibility;
