@@ -83,6 +83,7 @@ ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visi
       query_(params.query.value_or(model.params().query)) {
   validate(params_);
   const double floor = model.params().spatial_noise_sigma * model.params().spatial_noise_sigma;
+  const double margin = spatial_support_margin(model.params(), query_);
   frames_.reserve(model.gaussians().size());
   for (const NdtGaussian& g : model.gaussians()) {
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(g.covariance.cast<double>());
@@ -97,7 +98,6 @@ ChangeDetector::ChangeDetector(const ColourNdt& model, const VisibilityMap* visi
     // so any in-plane orientation of the patch is covered.
     f.half_width = (6.0 * (lambda.array() - floor).max(0.0)).sqrt().matrix().cast<float>();
     if (g.has_colour()) {
-      const double margin = spatial_support_margin(model.params(), query_);
       const Eigen::Array3d extent = 2.0 * (f.half_width.cast<double>().array() + margin);
       f.log_density = static_cast<float>(std::log(static_cast<double>(g.colour_point_count)) -
                                          std::log(extent.prod()));
