@@ -237,7 +237,7 @@ int eval_scene(const std::vector<std::string>& args) {
                            "no free-space score from the reference rays (FreeSpace)")(
       "no-laser-shadow",
       "colourise by the z-buffer alone (ColouriseParams::laser_shadow off), tour and patrol; "
-      "the model must be built again (no --reuse-model)")(
+      "--reuse-model builds the model again when it was colourised otherwise")(
       "free-space-appears",
       "label points the reference saw free as appeared, whatever the registration "
       "tolerance (DetectionParams::free_space_appears)")(
@@ -315,7 +315,22 @@ int eval_scene(const std::vector<std::string>& args) {
   // 2. Build the model (model build).
   const fs::path model_file = work / "model.bin";
   const fs::path model_json = work / "model.json";
-  if (vm.count("reuse-model") != 0 && fs::exists(model_file) && fs::exists(model_json)) {
+  const bool laser_shadow = vm.count("no-laser-shadow") == 0;
+  // A model whose tour was colourised otherwise (model.json's record; older ones have
+  // none) is not the one asked for: its colours and so its NDT differ.
+  const auto colourised_as_asked = [&] {
+    const nlohmann::json j = nlohmann::json::parse(std::ifstream(model_json), nullptr, false);
+    const nlohmann::json* c = j.is_object() && j.contains("colourise") ? &j["colourise"] : nullptr;
+    return c != nullptr && c->is_object() &&
+           c->value("laser_shadow", !laser_shadow) == laser_shadow;
+  };
+  bool reuse = vm.count("reuse-model") != 0 && fs::exists(model_file) && fs::exists(model_json);
+  if (reuse && !colourised_as_asked()) {
+    print_line(model_json.string() + ": the model was not colourised as asked (laser shadow " +
+               (laser_shadow ? "on" : "off") + "); building it again");
+    reuse = false;
+  }
+  if (reuse) {
     print_line("reusing " + model_file.string());
     timing["model_build_s"] = nullptr;
   } else {
@@ -323,7 +338,7 @@ int eval_scene(const std::vector<std::string>& args) {
     std::vector<std::string> build_args = {"--dataset", tour_dir.string(),
                                            "--out",     model_file.string(),
                                            "--json",    model_json.string()};
-    if (vm.count("no-laser-shadow") != 0) build_args.emplace_back("--no-laser-shadow");
+    if (!laser_shadow) build_args.emplace_back("--no-laser-shadow");
     model_build(build_args);
     timing["model_build_s"] = seconds_since(t0);
   }
@@ -378,7 +393,7 @@ int eval_scene(const std::vector<std::string>& args) {
   if (vm.count("no-white-balance") != 0) options.detection.white_balance = false;
   if (vm.count("no-pass-samples") != 0) options.detection.pass_interior_margin_m = -1.0;
   options.use_free_space = vm.count("no-free-space") == 0;
-  options.colourise.laser_shadow = vm.count("no-laser-shadow") == 0;
+  options.colourise.laser_shadow = laser_shadow;
   if (vm.count("free-space-appears") != 0) options.detection.free_space_appears = true;
   if (vm.count("free-space-margin") != 0) {
     options.free_space.margin_m = vm["free-space-margin"].as<double>();

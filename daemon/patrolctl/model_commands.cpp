@@ -193,6 +193,7 @@ int model_build(const std::vector<std::string>& args) {
                     seconds_since(t_all), features_s / n, register_s / n));
   if (!json_out.empty()) {
     const nlohmann::json j = {{"scans", steps},
+                              {"colourise", {{"laser_shadow", colourise_params.laser_shadow}}},
                               {"summary",
                                {{"scans", model.size()},
                                 {"registered", registered},

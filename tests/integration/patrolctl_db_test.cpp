@@ -47,11 +47,17 @@ TEST(PatrolctlDb, ATourBuiltIntoADatabaseRegistersAgainstTheStoredModel) {
   ASSERT_EQ(r.code, 0) << r.output;
 
   // 640x480 frames want the lower SIFT contrast threshold (as model_builder_test).
+  const std::string build_json = (dir / "build.json").string();
   r = patrolctl("model build --dataset " + tour + " --db " + db +
-                " --name room --sift-contrast 0.02");
+                " --name room --sift-contrast 0.02 --json " + build_json);
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("stored as model 1 'room'"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("with its 5 tour scans"), std::string::npos) << r.output;
+  // The build's JSON records how the tour was colourised (patrolctl eval's --reuse-model
+  // compares it with what it is asked for).
+  const nlohmann::json built = nlohmann::json::parse(std::ifstream(build_json));
+  EXPECT_EQ(built.at("colourise").at("laser_shadow"), true) << built.at("colourise").dump();
+  EXPECT_EQ(built.at("summary").at("scans").get<int>(), 5);
 
   r = patrolctl("db check --db " + db);
   EXPECT_EQ(r.code, 0) << r.output;
@@ -81,6 +87,14 @@ TEST(PatrolctlDb, ATourBuiltIntoADatabaseRegistersAgainstTheStoredModel) {
   r = patrolctl("model build --dataset " + tour + " --db " + db);
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("--db and --name go together"), std::string::npos) << r.output;
+
+  // Without the laser-shadow test the record says so.
+  const std::string plain_json = (dir / "plain.json").string();
+  r = patrolctl("model build --dataset " + tour + " --out " + (dir / "plain.bin").string() +
+                " --sift-contrast 0.02 --no-laser-shadow --json " + plain_json);
+  ASSERT_EQ(r.code, 0) << r.output;
+  const nlohmann::json plain = nlohmann::json::parse(std::ifstream(plain_json));
+  EXPECT_EQ(plain.at("colourise").at("laser_shadow"), false) << plain.at("colourise").dump();
 }
 
 }  // namespace
