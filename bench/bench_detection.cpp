@@ -16,6 +16,8 @@
 #include "core/detection/change_detector.hpp"
 #include "core/detection/fusion.hpp"
 #include "core/ndt/colour_ndt.hpp"
+#include "core/visibility/free_space.hpp"
+#include "core/visibility/surface_samples.hpp"
 #include "core/visibility/visibility_map.hpp"
 #include "tests/support/synthetic_room.hpp"
 
@@ -63,6 +65,8 @@ struct Fixture {
   std::vector<PointCloud> reference;  // model frame
   ColourNdt ndt;
   VisibilityMap visibility;
+  SurfaceSamples surfaces;  // the pass samples and the free space, as the daemon builds them
+  FreeSpace free_space;
   PointCloud current;
   Eigen::Vector3d current_origin{5.0, 3.0, kSensorHeight};
 
@@ -73,6 +77,8 @@ struct Fixture {
     for (const Eigen::Vector3d& o : origins()) {
       reference.push_back(laser_scan(room, o, seed++));
       visibility.insert_scan(o.cast<float>(), reference.back().positions);
+      surfaces.insert(reference.back().positions);
+      free_space.insert_scan(o.cast<float>(), reference.back().positions);
       PointCloud c = reference.back();
       c.fields.clear();
       all.append(c);
@@ -129,11 +135,15 @@ BENCHMARK(BM_VisibilityInsert)
     ->Args({100, 200})
     ->Unit(benchmark::kMillisecond);
 
+// Arg: 0 the paper's (no visibility), 1 visibility alone (the Gaussians confirm passes,
+// no free space), 2 the daemon's detector (visibility, pass samples, free space).
 void BM_DetectScan(benchmark::State& state) {
   const Fixture& f = fixture();
   DetectionParams p;
   p.use_visibility = state.range(0) != 0;
-  const ChangeDetector detector(f.ndt, &f.visibility, {}, p);
+  const bool full = state.range(0) == 2;
+  const ChangeDetector detector(f.ndt, &f.visibility, {}, p, full ? &f.surfaces : nullptr,
+                                full ? &f.free_space : nullptr);
   Scan scan;
   scan.id = "current";
   scan.points = f.current;
@@ -148,7 +158,7 @@ void BM_DetectScan(benchmark::State& state) {
   state.counters["points"] = static_cast<double>(scan.points.size());
   state.counters["regions"] = static_cast<double>(regions);
 }
-BENCHMARK(BM_DetectScan)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DetectScan)->Arg(2)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace patrol
