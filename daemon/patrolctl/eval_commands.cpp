@@ -320,9 +320,8 @@ int eval_scene(const std::vector<std::string>& args) {
   // none) is not the one asked for: its colours and so its NDT differ.
   const auto colourised_as_asked = [&] {
     const nlohmann::json j = nlohmann::json::parse(std::ifstream(model_json), nullptr, false);
-    const nlohmann::json* c = j.is_object() && j.contains("colourise") ? &j["colourise"] : nullptr;
-    return c != nullptr && c->is_object() &&
-           c->value("laser_shadow", !laser_shadow) == laser_shadow;
+    const nlohmann::json::json_pointer recorded("/colourise/laser_shadow");
+    return j.contains(recorded) && j[recorded] == laser_shadow;
   };
   bool reuse = vm.count("reuse-model") != 0 && fs::exists(model_file) && fs::exists(model_json);
   if (reuse && !colourised_as_asked()) {
