@@ -134,6 +134,12 @@ Response Router::handle(const Request& req) {
     res = error_response(req, std::current_exception(), request_id);
   }
   res.set("X-Request-Id", std::to_string(request_id));
+  if (req.method() == http::verb::head) {
+    // The headers of the GET, Content-Length included, without its body.
+    const std::size_t length = res.body().size();
+    res.body().clear();
+    res.content_length(length);
+  }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   metrics_.increment("patrol_http_requests_total",
@@ -146,13 +152,16 @@ Response Router::handle(const Request& req) {
 
 Response Router::dispatch(const Request& req, std::string& route_name) {
   const Target target = parse_target(to_std(req.target()));
+  // HEAD is a GET whose body handle() drops (RFC 9110, 9.3.2): every GET route answers it.
+  const http::verb method = req.method() == http::verb::head ? http::verb::get : req.method();
   std::vector<std::string> allowed;
   for (std::size_t r = 0; r < routes_.size(); ++r) {
     const Route& route = routes_[r];
     std::map<std::string, std::string> params;
     if (!match(segments_[r], target.segments, params)) continue;
-    if (route.method != req.method()) {
+    if (route.method != method) {
       allowed.emplace_back(http::to_string(route.method));
+      if (route.method == http::verb::get) allowed.emplace_back(http::to_string(http::verb::head));
       continue;
     }
     route_name = route.pattern;

@@ -1,4 +1,4 @@
-// GET / and GET /ui/{path...}: the dashboard's files from the web root.
+// GET /, /ui and /ui/{path...}: the dashboard's files from the web root.
 #include <boost/beast/http/field.hpp>
 #include <fstream>
 #include <sstream>
@@ -54,13 +54,17 @@ std::filesystem::path resolve(const std::filesystem::path& root,
 void add_static_routes(Router& router, RouteDeps& deps) {
   if (!deps.web_root) return;
   const std::filesystem::path root = *deps.web_root;
-  router.add({http::verb::get, "/", std::nullopt, [](RouteContext& c) {
-                Response res{http::status::found, c.request.version()};
-                res.set(http::field::location, "/ui/index.html");
-                res.keep_alive(c.request.keep_alive());
-                res.prepare_payload();
-                return res;
-              }});
+  // "/", "/ui" and "/ui/" (the parser drops empty segments) are the dashboard's addresses
+  // as people type them.
+  const auto to_index = [](RouteContext& c) {
+    Response res{http::status::found, c.request.version()};
+    res.set(http::field::location, "/ui/index.html");
+    res.keep_alive(c.request.keep_alive());
+    res.prepare_payload();
+    return res;
+  };
+  router.add({http::verb::get, "/", std::nullopt, to_index});
+  router.add({http::verb::get, "/ui", std::nullopt, to_index});
   router.add({http::verb::get, "/ui/{path...}", std::nullopt, [root](RouteContext& c) {
                 const std::vector<std::string> rest(c.target.segments.begin() + 1,
                                                     c.target.segments.end());

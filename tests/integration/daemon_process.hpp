@@ -153,7 +153,10 @@ class DaemonProcess {
   }
 
   /// Sends bytes as they are (for requests a client library would refuse to make).
-  Reply send_raw(const std::string& raw) const {
+  Reply send_raw(const std::string& raw) const { return send_raw(raw, {false}).front(); }
+  /// The same for requests sent back to back on one connection: one reply per entry of
+  /// `bodiless`, true where the request was a HEAD (its reply has headers only).
+  std::vector<Reply> send_raw(const std::string& raw, const std::vector<bool>& bodiless) const {
     boost::asio::io_context io;
     boost::asio::ip::tcp::socket socket(io);
     socket.connect({boost::asio::ip::make_address("127.0.0.1"), port_});
@@ -161,19 +164,24 @@ class DaemonProcess {
     // The daemon may answer (413) and stop reading before all of it is sent.
     boost::asio::write(socket, boost::asio::buffer(raw), ec);
     boost::beast::flat_buffer buffer;
-    http::response_parser<http::string_body> parser;
-    parser.body_limit(64 << 20);
-    http::read(socket, buffer, parser, ec);
-    if (ec) throw std::runtime_error("no answer: " + ec.message());
-    Reply r;
-    r.status = static_cast<int>(parser.get().result_int());
-    for (const auto& f : parser.get()) {
-      std::string name(f.name_string());
-      for (auto& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-      r.headers[name] = std::string(f.value());
+    std::vector<Reply> replies;
+    for (const bool head : bodiless) {
+      http::response_parser<http::string_body> parser;
+      parser.body_limit(64 << 20);
+      parser.skip(head);
+      http::read(socket, buffer, parser, ec);
+      if (ec) throw std::runtime_error("no answer: " + ec.message());
+      Reply r;
+      r.status = static_cast<int>(parser.get().result_int());
+      for (const auto& f : parser.get()) {
+        std::string name(f.name_string());
+        for (auto& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        r.headers[name] = std::string(f.value());
+      }
+      r.body = parser.get().body();
+      replies.push_back(std::move(r));
     }
-    r.body = parser.get().body();
-    return r;
+    return replies;
   }
 
  private:

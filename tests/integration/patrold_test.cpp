@@ -214,6 +214,24 @@ TEST(Patrold, BadInputIs4xxAndTheDaemonKeepsServing) {
   EXPECT_EQ(r.daemon.terminate(), 0) << r.daemon.log();
 }
 
+TEST(Patrold, HeadAnswersWithTheGetsHeadersAndTheConnectionGoesOn) {
+  Running r;
+  // Back to back on one connection: a body sent after the HEAD's headers would be read
+  // as the start of the GET's reply.
+  const auto replies = r.daemon.send_raw(
+      "HEAD /health HTTP/1.1\r\nHost: x\r\n\r\n"
+      "GET /health HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n",
+      {true, false});
+  ASSERT_EQ(replies.size(), 2U);
+  EXPECT_EQ(replies[0].status, 200);
+  EXPECT_TRUE(replies[0].body.empty());
+  EXPECT_EQ(replies[1].status, 200);
+  EXPECT_EQ(replies[1].json()["status"], "ok");
+  EXPECT_EQ(replies[0].headers.at("content-length"), std::to_string(replies[1].body.size()));
+  EXPECT_EQ(replies[0].headers.at("content-type"), replies[1].headers.at("content-type"));
+  EXPECT_EQ(r.daemon.terminate(), 0) << r.daemon.log();
+}
+
 TEST(Patrold, RestartKeepsStateAndUndeliveredWebhooks) {
   Running r;
   WebhookReceiver down([](const WebhookReceiver::Request&) {

@@ -144,7 +144,12 @@ TEST(Router, WrongMethodIs405WithAllow) {
   ApiFixture f;
   const auto res = f.request(http::verb::put, "/api/v1/alarms");
   expect_problem(res, http::status::method_not_allowed, "method-not-allowed");
-  EXPECT_EQ(res[http::field::allow], "GET");
+  EXPECT_EQ(res[http::field::allow], "GET, HEAD");
+  // A route of POST alone refuses HEAD as it refuses GET.
+  const auto head = f.request(http::verb::head, "/api/v1/events/tickets");
+  EXPECT_EQ(head.result(), http::status::method_not_allowed);
+  EXPECT_EQ(head[http::field::allow], "POST");
+  EXPECT_TRUE(head.body().empty());
 }
 
 TEST(Router, BadBodiesAre4xxNamingTheProblem) {
@@ -248,6 +253,29 @@ TEST(Router, FullJobQueueIs503WithRetryAfter) {
                  http::status::conflict, "conflict");
   const auto list = body_of(f.request(http::verb::get, "/api/v1/jobs?state=cancelled", admin));
   EXPECT_EQ(list["items"].size(), 2U);
+}
+
+TEST(Router, HeadIsEveryGetRouteWithoutTheBody) {
+  ApiFixture f;
+  const auto viewer = f.token(Role::kViewer, "v");
+  const auto id = f.insert_alarm();
+  for (const std::string& target : {std::string("/health"), "/api/v1/alarms/" + std::to_string(id)}) {
+    const auto get = f.request(http::verb::get, target, viewer);
+    const auto head = f.request(http::verb::head, target, viewer);
+    EXPECT_EQ(get.result(), http::status::ok) << target;
+    EXPECT_EQ(head.result(), http::status::ok) << target;
+    EXPECT_FALSE(get.body().empty()) << target;
+    EXPECT_TRUE(head.body().empty()) << target;
+    EXPECT_EQ(head[http::field::content_length], std::to_string(get.body().size())) << target;
+    EXPECT_EQ(head[http::field::content_type], get[http::field::content_type]) << target;
+  }
+  // Errors too: the status and headers of the GET's problem, no body.
+  const auto missing = f.request(http::verb::head, "/api/v1/alarms/4242", viewer);
+  EXPECT_EQ(missing.result(), http::status::not_found);
+  EXPECT_EQ(missing[http::field::content_type], "application/problem+json");
+  EXPECT_TRUE(missing.body().empty());
+  // The same role as the GET.
+  EXPECT_EQ(f.request(http::verb::head, "/api/v1/alarms").result(), http::status::unauthorized);
 }
 
 TEST(Router, PathTraversalNeverReachesAHandler) {
