@@ -7,6 +7,9 @@ database:
   file: patrol.db
   readers: 4
   busy_timeout_ms: 5000
+  retention_days: 30           # patrol stops older than this lose raw scan, cloud, crops
+  max_bytes: 0                 # 0: no cap on the database's data
+  min_free_bytes: 1073741824   # keep 1 GiB of room for the database on its disk
 hardware:
   mode: sim                   # sim | devices
   sim:

@@ -11,6 +11,7 @@ add_library(patrol_storage
   job_repository.cpp
   migrations.cpp
   model_repository.cpp
+  retention.cpp
   scan_repository.cpp
   token_repository.cpp
   webhook_repository.cpp

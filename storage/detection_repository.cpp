@@ -38,7 +38,8 @@ std::optional<PatrolRecord> find_patrol_in(SQLite::Database& c, std::int64_t id)
 }
 
 constexpr const char* kDetectionColumns =
-    "id, scan_id, model_id, patrol_id, outcome, registration_json, timings_json, created_at";
+    "id, scan_id, model_id, patrol_id, outcome, registration_json, timings_json, created_at, "
+    "cloud IS NOT NULL";
 
 DetectionRecord read_detection(SQLite::Statement& q) {
   DetectionRecord d;
@@ -50,6 +51,7 @@ DetectionRecord read_detection(SQLite::Statement& q) {
   d.registration_json = q.getColumn(5).getString();
   d.timings_json = q.getColumn(6).getString();
   d.created_at = q.getColumn(7).getDouble();
+  d.has_cloud = q.getColumn(8).getInt() != 0;
   return d;
 }
 

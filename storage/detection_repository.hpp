@@ -46,6 +46,9 @@ struct DetectionRecord {
   std::string timings_json = "{}";
   double created_at = 0.0;
   std::vector<std::uint8_t> cloud;  ///< the difference cloud, binary PLY; may be empty
+  /// Read back: whether a cloud is stored (none for a stop not localised, or once the
+  /// retention policy let it go).
+  bool has_cloud = false;
 };
 
 class DetectionRepository {

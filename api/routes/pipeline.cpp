@@ -343,7 +343,16 @@ void add_pipeline_routes(Router& router, RouteDeps& deps) {
       {http::verb::get, "/api/v1/detections/{id}/cloud", Role::kViewer, [&deps](RouteContext& c) {
          const std::int64_t id = c.id("id", "detection");
          auto ply = pipeline(deps).detection_cloud_ply(id);
-         if (!ply) throw not_found("difference cloud of detection " + std::to_string(id));
+         if (!ply && !pipeline(deps).find_detection(id)) {
+           throw not_found("detection " + std::to_string(id));
+         }
+         if (!ply) {
+           throw ApiError(http::status::not_found, "not-found", "Not found",
+                          "detection " + std::to_string(id) +
+                              " has no difference cloud: none is made for a stop that was not "
+                              "localised, and the retention policy (database.retention_days, "
+                              "max_bytes, min_free_bytes) lets old ones go");
+         }
          return binary(c.request, std::move(*ply), "application/vnd.ply");
        }});
 

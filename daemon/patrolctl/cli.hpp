@@ -87,6 +87,7 @@ int dataset_check(const std::vector<std::string>& args);
 int db_info(const std::vector<std::string>& args);
 int db_check(const std::vector<std::string>& args);
 int db_backup(const std::vector<std::string>& args);
+int db_prune(const std::vector<std::string>& args);
 int cloud_render(const std::vector<std::string>& args);
 int model_build(const std::vector<std::string>& args);
 int register_scans(const std::vector<std::string>& args);

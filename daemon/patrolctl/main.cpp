@@ -26,6 +26,7 @@ const std::map<std::string, Entry>& commands() {
       {"db info", {db_info, "schema version, size and row counts of a database"}},
       {"db check", {db_check, "integrity and consistency checks; exit 1 on any problem"}},
       {"db backup", {db_backup, "a consistent copy of a database while patrold runs"}},
+      {"db prune", {db_prune, "let old patrol stops' raw scans, clouds and crops go (retention)"}},
       {"cloud render", {cloud_render, "draw a PLY cloud as a PNG (oblique or top view)"}},
       {"model build", {model_build, "build the reference model of a recorded tour"}},
       {"register",

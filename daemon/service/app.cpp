@@ -263,8 +263,9 @@ int run_daemon(const Config& config, const std::optional<std::filesystem::path>&
     devices = real.get();
     hardware = std::move(real);
   }
-  Pipeline pipeline(db, jobs, hardware.get(), PipelineParams{}, unix_now, events_committed,
-                    metrics);
+  PipelineParams pipeline_params;
+  pipeline_params.retention = config.retention;
+  Pipeline pipeline(db, jobs, hardware.get(), pipeline_params, unix_now, events_committed, metrics);
   if (devices != nullptr) {
     notifier.status("opening the devices");
     devices->start();

@@ -145,6 +145,12 @@ const std::map<std::string, Setter>& setters() {
        }},
       {"database.readers", integer(&Config::database_readers, 1, 64)},
       {"database.busy_timeout_ms", integer(&Config::database_busy_timeout_ms, 0, 600'000)},
+      {"database.retention_days",
+       number_at([](Config& c, double v) { c.retention.max_age_days = v; }, 0, 36'500)},
+      {"database.max_bytes",
+       integer_at([](Config& c, long long v) { c.retention.max_bytes = v; }, 0, 1LL << 60)},
+      {"database.min_free_bytes",
+       integer_at([](Config& c, long long v) { c.retention.min_free_bytes = v; }, 0, 1LL << 60)},
       {"hardware.mode",
        [](const YAML::Node& n, Config& c, const std::string& where) {
          const auto v = scalar<std::string>(n, where, "sim or devices");

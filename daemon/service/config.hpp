@@ -11,6 +11,7 @@
 #include "api/limits.hpp"
 #include "daemon/webhooks/dispatcher.hpp"
 #include "hardware/acquisition/stop_acquisition.hpp"
+#include "storage/retention.hpp"
 
 namespace patrol::daemon {
 
@@ -40,6 +41,9 @@ struct Config {
   std::string database_file = "patrol.db";  ///< relative to state_dir unless absolute
   int database_readers = 4;
   int database_busy_timeout_ms = 5000;
+  /// What the database lets go of as patrols accumulate (database.retention_days,
+  /// max_bytes, min_free_bytes), applied after every patrol stop.
+  storage::RetentionPolicy retention;
 
   // --- hardware
   std::string hardware_mode = "sim";  ///< "sim" (simulated devices) or "devices" (real)

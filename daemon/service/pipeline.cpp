@@ -23,6 +23,7 @@
 #include "storage/event_log.hpp"
 #include "storage/evidence_json.hpp"
 #include "storage/model_repository.hpp"
+#include "storage/retention.hpp"
 #include "storage/scan_repository.hpp"
 #include "storage/storage_error.hpp"
 
@@ -145,6 +146,8 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, Hardware* hardware, Pip
                     "register, detect, store)",
                     {0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 25, 60});
   metrics_.describe("patrol_alarms_raised_total", T::kCounter, "Alarms raised by patrols");
+  metrics_.describe("patrol_database_bytes", T::kGauge,
+                    "Bytes of data in the database after the last retention pass");
   metrics_.describe("patrol_localisation_failed_total", T::kCounter,
                     "Patrol scans whose registration was not trusted (no change alarms)");
   metrics_.describe("patrol_hardware_faults_total", T::kCounter,
@@ -895,6 +898,7 @@ nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_
     std::lock_guard lock(mutex_);
     patrols_[patrol_id].kept.emplace(det.id, std::move(*detection));
   }
+  keep_within_retention();
   log()->info(
       "patrol {}: stop {} -> detection {} ({}, {} regions; acquire {:.1f} s, register "
       "{:.1f} s, detect {:.2f} s)",
@@ -905,6 +909,26 @@ nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_
       {"detection_id", det.id},    {"scan_id", scan_id},       {"outcome", to_string(det.outcome)},
       {"regions", regions.size()}, {"registration", reg_json}, {"stats", stats},
       {"labels", labels},          {"colour", colour},         {"timings", timings}};
+}
+
+void Pipeline::keep_within_retention() {
+  const storage::PruneReport r = storage::prune(db_, params_.retention, now_());
+  metrics_.set("patrol_database_bytes", {}, static_cast<double>(r.bytes_in_use_after));
+  if (r.scans_deleted + r.clouds_dropped + r.crops_dropped + r.events_deleted > 0) {
+    log()->info(
+        "retention: {} raw patrol scans, {} difference clouds, the crops of {} regions and {} "
+        "events let go; {:.1f} MB of data in the database (was {:.1f})",
+        r.scans_deleted, r.clouds_dropped, r.crops_dropped, r.events_deleted,
+        static_cast<double>(r.bytes_in_use_after) / 1e6,
+        static_cast<double>(r.bytes_in_use_before) / 1e6);
+  }
+  if (r.short_of_space) {
+    log()->warn(
+        "retention: the database is over database.max_bytes or its disk below "
+        "database.min_free_bytes with only what is always kept left (models, alarms, "
+        "detection records); {:.1f} MB of data",
+        static_cast<double>(r.bytes_in_use_after) / 1e6);
+  }
 }
 
 std::int64_t Pipeline::patrol_scan(std::int64_t patrol_id, std::optional<api::PoseInput> odometry,
@@ -1012,6 +1036,7 @@ nlohmann::json Pipeline::finish(std::int64_t patrol_id, const api::Principal& by
     patrols_.erase(patrol_id);
     if (current_patrol_ == patrol_id) current_patrol_.reset();
   }
+  keep_within_retention();  // the patrol's own stops may go now
   storage::AuditLog(db_).append({0,
                                  now_(),
                                  by.name,
@@ -1092,7 +1117,8 @@ std::optional<nlohmann::json> Pipeline::find_detection(std::int64_t id) {
   const nlohmann::json& reg = j["registration"];
   j["colour"] = reg.is_object() && reg.contains("colour") ? reg["colour"] : nlohmann::json(nullptr);
   j["regions"] = repo.regions(id).size();
-  j["cloud"] = "/api/v1/detections/" + std::to_string(id) + "/cloud";
+  j["cloud"] = d->has_cloud ? nlohmann::json("/api/v1/detections/" + std::to_string(id) + "/cloud")
+                            : nlohmann::json(nullptr);
   return j;
 }
 

@@ -88,6 +88,19 @@ TEST(PatrolctlDb, ATourBuiltIntoADatabaseRegistersAgainstTheStoredModel) {
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("--db and --name go together"), std::string::npos) << r.output;
 
+  // Retention by hand: a model's reference scans always stay, even with nothing allowed.
+  r = patrolctl("db prune --db " + db + " --days 0 --max-bytes 1 --min-free-bytes 0");
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find(": 0 raw patrol scans, 0 difference clouds"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("what remains is always kept"), std::string::npos) << r.output;
+  r = patrolctl("db info --db " + db);
+  EXPECT_NE(r.output.find("  scans: 5\n"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(" of data, "), std::string::npos) << r.output;
+  r = patrolctl("db prune --db " + db + " --days -1");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("must be >= 0"), std::string::npos) << r.output;
+
   // Without the laser-shadow test the record says so.
   const std::string plain_json = (dir / "plain.json").string();
   r = patrolctl("model build --dataset " + tour + " --out " + (dir / "plain.bin").string() +

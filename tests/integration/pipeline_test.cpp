@@ -36,6 +36,11 @@ using http::verb;
 using Clock = std::chrono::steady_clock;
 
 const std::string kScene = std::string(PATROL_SOURCE_DIR) + "/hardware/sim/scenes/paper_lab.json";
+// One sweep and three images per stop: a stop in a few seconds, for the tests of one or
+// two stops.
+const std::string kOneSweep = "hardware: {mode: sim, sim: {scene: " + kScene +
+                              "}, acquisition: {sweep_pans_deg: [0], "
+                              "image_pans_deg: [-30, 0, 30]}}\n";
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -310,11 +315,8 @@ std::string one_stop_patrol(const DaemonProcess& daemon, const std::string& name
 }
 
 TEST(PipelineIntegration, WithoutTheCameraAPatrolStopIsSpatialOnlyAndSaysSo) {
-  // One sweep and three images per stop keep this test to a few stops' worth of seconds.
   TempDir state;
-  DaemonProcess daemon(state, "hardware: {mode: sim, sim: {scene: " + kScene +
-                                  "}, acquisition: {sweep_pans_deg: [0], "
-                                  "image_pans_deg: [-30, 0, 30]}}\n");
+  DaemonProcess daemon(state, kOneSweep);
   daemon.start();
   const auto ticket = daemon.call(verb::post, "/api/v1/events/tickets").json()["ticket"];
   EventReader reader(daemon.port(), ticket.get<std::string>());
@@ -385,12 +387,53 @@ double metric(const DaemonProcess& daemon, const std::string& series) {
   return std::stod(text.substr(at + series.size() + 1));
 }
 
-TEST(PipelineIntegration, TheModelCloudIsServedFromTheCacheUntilTheModelIsRebuilt) {
-  // One sweep and three images keep the model (and its two builds) to seconds.
+TEST(PipelineIntegration, RetentionLetsAStopsBulkGoAndKeepsTheModelAndTheRecord) {
+  // A cap of one byte: a patrol stop's raw scan and cloud stay while its patrol runs (a
+  // restarted daemon detects them again at the end) and go once it is finished; what is
+  // always kept stays (the model with its reference scan, the detection's record).
   TempDir state;
-  DaemonProcess daemon(state, "hardware: {mode: sim, sim: {scene: " + kScene +
-                                  "}, acquisition: {sweep_pans_deg: [0], "
-                                  "image_pans_deg: [-30, 0, 30]}}\n");
+  DaemonProcess daemon(state, kOneSweep + "database: {max_bytes: 1}\n");
+  daemon.start();
+  const std::string at = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
+  const std::string stops = one_stop_patrol(daemon, "kept", at);
+  ASSERT_FALSE(stops.empty());
+  const auto stop = wait_job(daemon, daemon.call(verb::post, stops, "", at).json()["job_id"], 600);
+  ASSERT_EQ(stop["state"], "succeeded") << stop.dump() << daemon.log();
+  ASSERT_EQ(stop["result"]["outcome"], "detected");
+
+  const std::string detection =
+      "/api/v1/detections/" + std::to_string(stop["result"]["detection_id"].get<int>());
+  EXPECT_EQ(daemon.call(verb::get, detection + "/cloud").status, 200);
+  const std::string patrol = stops.substr(0, stops.rfind('/'));
+  const auto finished =
+      wait_job(daemon, daemon.call(verb::post, patrol + "/finish").json()["job_id"], 600);
+  ASSERT_EQ(finished["state"], "succeeded") << finished.dump() << daemon.log();
+
+  const auto record = daemon.call(verb::get, detection);
+  ASSERT_EQ(record.status, 200);
+  EXPECT_TRUE(record.json()["scan_id"].is_null()) << record.body;
+  EXPECT_TRUE(record.json()["cloud"].is_null()) << record.body;
+  EXPECT_EQ(record.json()["outcome"], "detected");
+  const auto cloud = daemon.call(verb::get, detection + "/cloud");
+  EXPECT_EQ(cloud.status, 404);
+  EXPECT_NE(cloud.body.find("has no difference cloud"), std::string::npos) << cloud.body;
+
+  const auto model = daemon.call(verb::get, patrol).json()["model_id"].get<int>();
+  const auto m = daemon.call(verb::get, "/api/v1/models/" + std::to_string(model)).json();
+  EXPECT_EQ(m["status"], "ready");
+  ASSERT_EQ(m["reference_poses"].size(), 1U);
+  EXPECT_FALSE(m["reference_poses"][0]["scan_id"].is_null()) << m.dump();
+  EXPECT_GT(metric(daemon, "patrol_database_bytes"), 0.0);
+  const std::string log = daemon.log();
+  EXPECT_NE(log.find("retention: 1 raw patrol scans, 1 difference clouds"), std::string::npos)
+      << log;
+  EXPECT_NE(log.find("only what is always kept left"), std::string::npos) << log;
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+TEST(PipelineIntegration, TheModelCloudIsServedFromTheCacheUntilTheModelIsRebuilt) {
+  TempDir state;
+  DaemonProcess daemon(state, kOneSweep);
   daemon.start();
   const std::string at = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
   const std::string id = one_stop_model(daemon, "cached", at);

@@ -74,8 +74,15 @@ class FakePipeline : public PipelineService {
     last_finish = finish;
     return 16;
   }
-  std::optional<nlohmann::json> find_detection(std::int64_t) override { return std::nullopt; }
-  std::optional<std::string> detection_cloud_ply(std::int64_t) override { return std::nullopt; }
+  // Detection 3 has no cloud (not localised, or let go by retention), 4 has one.
+  std::optional<nlohmann::json> find_detection(std::int64_t id) override {
+    if (id != 3 && id != 4) return std::nullopt;
+    return nlohmann::json{{"id", id}};
+  }
+  std::optional<std::string> detection_cloud_ply(std::int64_t id) override {
+    if (id != 4) return std::nullopt;
+    return std::string("ply\n");
+  }
   std::optional<nlohmann::json> detection_regions(std::int64_t) override { return std::nullopt; }
   std::optional<std::string> alarm_evidence_png(std::int64_t id, bool reference) override {
     if (id != 5) return std::nullopt;
@@ -270,6 +277,18 @@ TEST(PipelineRoutes, EvidenceAndClouds) {
               http::status::bad_request)
         << bad;
   }
+  const auto diff = f.request(http::verb::get, "/api/v1/detections/4/cloud", x.viewer);
+  ASSERT_EQ(diff.result(), http::status::ok);
+  EXPECT_EQ(diff[http::field::content_type], "application/vnd.ply");
+  // A detection without a cloud, and no detection at all, are told apart.
+  const auto none = f.request(http::verb::get, "/api/v1/detections/3/cloud", x.viewer);
+  EXPECT_EQ(none.result(), http::status::not_found);
+  EXPECT_NE(body_of(none)["detail"].get<std::string>().find("detection 3 has no difference cloud"),
+            std::string::npos)
+      << none.body();
+  const auto missing = f.request(http::verb::get, "/api/v1/detections/99/cloud", x.viewer);
+  EXPECT_EQ(missing.result(), http::status::not_found);
+  EXPECT_EQ(body_of(missing)["detail"], "detection 99 does not exist");
 }
 
 TEST(PipelineRoutes, NdtQueryTakesABoundingBoxAndABoundedLimit) {

@@ -11,3 +11,4 @@ target_compile_definitions(test_crash_safety PRIVATE
   PATROL_CRASH_WRITER="$<TARGET_FILE:storage_crash_writer>")
 add_dependencies(test_crash_safety storage_crash_writer)
 patrol_unit_test(test_evidence_json evidence_json_test.cpp LIBS patrol_storage)
+patrol_unit_test(test_retention retention_test.cpp LIBS patrol_storage)

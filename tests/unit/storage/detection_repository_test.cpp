@@ -38,6 +38,7 @@ TEST(DetectionRepository, DetectionWithRegionsCommitsTogetherAndAnnouncesItself)
   EXPECT_EQ(back.outcome, DetectionOutcome::kDetected);
   EXPECT_EQ(back.registration_json, d.registration_json);
   EXPECT_TRUE(back.cloud.empty());  // find() leaves the cloud out
+  EXPECT_TRUE(back.has_cloud);
   EXPECT_EQ(*detections.cloud(stored.id), d.cloud);
   const auto listed = detections.regions(stored.id);
   ASSERT_EQ(listed.size(), 2U);
@@ -70,6 +71,7 @@ TEST(DetectionRepository, LocalisationFailureHasNoCloudAndAPatrolEndsOnce) {
   std::vector<RegionRecord> none;
   const DetectionRecord stored = detections.insert(d, none);
   EXPECT_FALSE(detections.cloud(stored.id).has_value());
+  EXPECT_FALSE(detections.find(stored.id)->has_cloud);
   EXPECT_EQ(to_json(*detections.find(stored.id))["outcome"], "localisation_failed");
 
   const PatrolRecord finished = detections.end_patrol(patrol.id, PatrolState::kFinished, 3.0);

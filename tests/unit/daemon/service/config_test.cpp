@@ -91,6 +91,9 @@ TEST(Config, EveryKeyIsDocumentedAndInTheExample) {
   EXPECT_EQ(example.dispatcher.backoff_max_s, defaults.dispatcher.backoff_max_s);
   EXPECT_EQ(example.web_root, defaults.web_root);
   EXPECT_EQ(example.laser_device, defaults.laser_device);
+  EXPECT_EQ(example.retention.max_age_days, defaults.retention.max_age_days);
+  EXPECT_EQ(example.retention.max_bytes, defaults.retention.max_bytes);
+  EXPECT_EQ(example.retention.min_free_bytes, defaults.retention.min_free_bytes);
   EXPECT_EQ(example.laser_baud, defaults.laser_baud);
   EXPECT_EQ(example.pantilt_driver, defaults.pantilt_driver);
   EXPECT_EQ(example.camera_source, defaults.camera_source);

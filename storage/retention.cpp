@@ -1,0 +1,151 @@
+#include "storage/retention.hpp"
+
+#include <SQLiteCpp/Statement.h>
+
+#include <array>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <optional>
+
+namespace patrol::storage {
+namespace {
+
+// The bulk of a patrol stop, each kind as a statement that lets go of its rows older than
+// ?1, oldest first, a batch per write transaction, and a query of the age of its oldest
+// row. Freeing a raw scan's ~4 500 pages takes ~0.2 s (the demo's database): batches of 4
+// scans hold the writer for under a second even when a year of backlog goes at once.
+
+// Not of a patrol still running: its fusion detects a stop again from its raw scan when
+// the daemon restarted during the patrol (Pipeline::finish). A macro, so that the
+// statements stay literals.
+#define NOT_OF_A_RUNNING_PATROL \
+  " AND NOT EXISTS (SELECT 1 FROM patrols p WHERE p.id = d.patrol_id AND p.state = 'running')"
+struct Bulk {
+  const char* release;
+  const char* oldest;
+};
+constexpr std::array<Bulk, 3> kBulk{{
+    // Raw scans of patrol stops: those a detection was made of and no model holds as a
+    // reference scan (detections.scan_id becomes NULL). A scan of a tour still being
+    // taught has neither and stays: the build will read it.
+    {"DELETE FROM scans WHERE id IN (SELECT s.id FROM detections d JOIN scans s ON s.id = "
+     "d.scan_id WHERE s.created_at < ?1 AND NOT EXISTS (SELECT 1 FROM model_scans m WHERE "
+     "m.scan_id = s.id)" NOT_OF_A_RUNNING_PATROL " ORDER BY s.created_at LIMIT 4)",
+     "SELECT MIN(s.created_at) FROM detections d JOIN scans s ON s.id = d.scan_id WHERE NOT "
+     "EXISTS (SELECT 1 FROM model_scans m WHERE m.scan_id = s.id)" NOT_OF_A_RUNNING_PATROL},
+    // Difference clouds: the detection's record, registration and regions stay.
+    {"UPDATE detections SET cloud = NULL WHERE id IN (SELECT d.id FROM detections d WHERE "
+     "d.created_at < ?1 AND d.cloud IS NOT NULL" NOT_OF_A_RUNNING_PATROL
+     " ORDER BY d.created_at LIMIT 16)",
+     "SELECT MIN(d.created_at) FROM detections d WHERE d.cloud IS NOT "
+     "NULL" NOT_OF_A_RUNNING_PATROL},
+    // Image crops of regions that raised no alarm (an alarm's evidence stays).
+    {"UPDATE regions SET current_crop = NULL, reference_crop = NULL WHERE id IN (SELECT r.id "
+     "FROM regions r JOIN detections d ON d.id = r.detection_id WHERE d.created_at < ?1 AND "
+     "(r.current_crop IS NOT NULL OR r.reference_crop IS NOT NULL) AND NOT EXISTS (SELECT 1 "
+     "FROM alarms a WHERE a.region_id = r.id)" NOT_OF_A_RUNNING_PATROL
+     " ORDER BY d.created_at LIMIT 64)",
+     "SELECT MIN(d.created_at) FROM regions r JOIN detections d ON d.id = r.detection_id "
+     "WHERE (r.current_crop IS NOT NULL OR r.reference_crop IS NOT NULL) AND NOT EXISTS "
+     "(SELECT 1 FROM alarms a WHERE a.region_id = r.id)" NOT_OF_A_RUNNING_PATROL},
+}};
+#undef NOT_OF_A_RUNNING_PATROL
+// Events delivered to every webhook that had them (their outbox rows go with them).
+constexpr const char* kEvents =
+    "DELETE FROM events WHERE seq IN (SELECT seq FROM events e WHERE e.created_at < ?1 AND NOT "
+    "EXISTS (SELECT 1 FROM outbox o WHERE o.event_seq = e.seq AND o.delivered_at IS NULL) "
+    "ORDER BY seq LIMIT 512)";
+
+// Runs `sql` with ?1 = cutoff until it changes no row; the rows it changed.
+std::int64_t release_before(Database& db, const std::string& sql, double cutoff) {
+  std::int64_t total = 0;
+  for (;;) {
+    const int n = db.write([&](SQLite::Database& tx) {
+      SQLite::Statement q(tx, sql);
+      q.bind(1, cutoff);
+      return q.exec();
+    });
+    if (n == 0) return total;
+    total += n;
+  }
+}
+
+std::optional<double> oldest_of(Database& db, const std::string& sql) {
+  return db.read([&](SQLite::Database& c) -> std::optional<double> {
+    SQLite::Statement q(c, sql);
+    if (!q.executeStep() || q.getColumn(0).isNull()) return std::nullopt;
+    return q.getColumn(0).getDouble();
+  });
+}
+
+// The bulk of every patrol stop older than `cutoff`.
+void release_stops_before(Database& db, double cutoff, PruneReport& report) {
+  report.scans_deleted += release_before(db, kBulk[0].release, cutoff);
+  report.clouds_dropped += release_before(db, kBulk[1].release, cutoff);
+  report.crops_dropped += release_before(db, kBulk[2].release, cutoff);
+}
+
+// The age of the oldest patrol stop that still has bulk; nullopt when none has.
+std::optional<double> oldest_stop(Database& db) {
+  std::optional<double> oldest;
+  for (const Bulk& b : kBulk) {
+    const auto t = oldest_of(db, b.oldest);
+    if (t && (!oldest || *t < *oldest)) oldest = t;
+  }
+  return oldest;
+}
+
+std::int64_t available_on_file_system(const Database& db) {
+  std::error_code ec;
+  const auto space = std::filesystem::space(std::filesystem::absolute(db.path()).parent_path(), ec);
+  // Unknown: no floor can be judged, so none is applied (the cap still is).
+  if (ec) return std::numeric_limits<std::int64_t>::max();
+  return static_cast<std::int64_t>(std::min<std::uintmax_t>(
+      space.available, static_cast<std::uintmax_t>(std::numeric_limits<std::int64_t>::max())));
+}
+
+bool short_of_space(Database& db, const RetentionPolicy& policy) {
+  const DatabaseSpace s = database_space(db);
+  if (policy.max_bytes > 0 && s.in_use > policy.max_bytes) return true;
+  if (policy.min_free_bytes <= 0) return false;
+  const std::int64_t fs = available_on_file_system(db);
+  const std::int64_t room =
+      fs > std::numeric_limits<std::int64_t>::max() - s.free_pages ? fs : fs + s.free_pages;
+  return room < policy.min_free_bytes;
+}
+
+}  // namespace
+
+DatabaseSpace database_space(Database& db) {
+  return db.read([](SQLite::Database& c) {
+    const std::int64_t page = c.execAndGet("PRAGMA page_size").getInt64();
+    const std::int64_t pages = c.execAndGet("PRAGMA page_count").getInt64();
+    const std::int64_t free = c.execAndGet("PRAGMA freelist_count").getInt64();
+    return DatabaseSpace{(pages - free) * page, free * page};
+  });
+}
+
+PruneReport prune(Database& db, const RetentionPolicy& policy, double now) {
+  PruneReport report;
+  report.bytes_in_use_before = database_space(db).in_use;
+  if (policy.max_age_days > 0.0) {
+    const double cutoff = now - policy.max_age_days * 86400.0;
+    release_stops_before(db, cutoff, report);
+    report.events_deleted += release_before(db, kEvents, cutoff);
+  }
+  // Under pressure, the oldest stops first: all stops of the oldest time at a time.
+  while (short_of_space(db, policy)) {
+    const auto oldest = oldest_stop(db);
+    if (!oldest) {
+      report.short_of_space = true;
+      break;
+    }
+    release_stops_before(db, std::nextafter(*oldest, std::numeric_limits<double>::infinity()),
+                         report);
+  }
+  report.bytes_in_use_after = database_space(db).in_use;
+  return report;
+}
+
+}  // namespace patrol::storage
