@@ -109,7 +109,7 @@ int db_prune(const std::vector<std::string>& args) {
             << " bytes of data (was " << r.bytes_in_use_before << ")\n";
   if (r.short_of_space) {
     std::cout << "still over the cap or below the floor: what remains is always kept (models, "
-                 "alarms, detection records)\n";
+                 "alarms, detection records, the stops of a running patrol)\n";
   }
   return 0;
 }

@@ -912,7 +912,14 @@ nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_
 }
 
 void Pipeline::keep_within_retention() {
-  const storage::PruneReport r = storage::prune(db_, params_.retention, now_());
+  storage::PruneReport r;
+  try {
+    r = storage::prune(db_, params_.retention, now_());
+  } catch (const storage::StorageError& e) {
+    // The stop itself is stored: its job succeeded, and the next stop tries again.
+    log()->error("retention: {}", e.what());
+    return;
+  }
   metrics_.set("patrol_database_bytes", {}, static_cast<double>(r.bytes_in_use_after));
   if (r.scans_deleted + r.clouds_dropped + r.crops_dropped + r.events_deleted > 0) {
     log()->info(
@@ -926,7 +933,7 @@ void Pipeline::keep_within_retention() {
     log()->warn(
         "retention: the database is over database.max_bytes or its disk below "
         "database.min_free_bytes with only what is always kept left (models, alarms, "
-        "detection records); {:.1f} MB of data",
+        "detection records, the stops of a running patrol); {:.1f} MB of data",
         static_cast<double>(r.bytes_in_use_after) / 1e6);
   }
 }
