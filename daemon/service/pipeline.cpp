@@ -146,6 +146,8 @@ Pipeline::Pipeline(storage::Database& db, JobPool& jobs, Hardware* hardware, Pip
                     "register, detect, store)",
                     {0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 25, 60});
   metrics_.describe("patrol_alarms_raised_total", T::kCounter, "Alarms raised by patrols");
+  metrics_.describe("patrol_models_loaded", T::kGauge,
+                    "Models loaded for detection (at most 2; each holds its reference images)");
   metrics_.describe("patrol_database_bytes", T::kGauge,
                     "Bytes of data in the database after the last retention pass");
   metrics_.describe("patrol_localisation_failed_total", T::kCounter,
@@ -317,6 +319,7 @@ bool Pipeline::delete_model(std::int64_t id, const api::Principal& by) {
       }
     }
     runtimes_.erase(id);
+    metrics_.set("patrol_models_loaded", {}, static_cast<double>(runtimes_.size()));
   }
   forget_clouds(id);
   models.remove(id);
@@ -494,6 +497,7 @@ nlohmann::json Pipeline::build(std::int64_t model_id, JobContext& ctx, double fr
     {
       std::lock_guard lock(mutex_);
       runtimes_.erase(model_id);  // a rebuilt model is loaded afresh
+      metrics_.set("patrol_models_loaded", {}, static_cast<double>(runtimes_.size()));
     }
     forget_clouds(model_id);  // they were made from the previous build
     const TourDrift drift = tour_drift(model.info());
@@ -670,10 +674,14 @@ void Pipeline::forget_clouds(std::int64_t model_id) {
 
 std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
   std::lock_guard lock(mutex_);
-  if (const auto it = runtimes_.find(model_id); it != runtimes_.end()) return it->second;
+  if (const auto it = runtimes_.find(model_id); it != runtimes_.end()) {
+    it->second->used = ++uses_;
+    return it->second;
+  }
   storage::ModelRepository models(db_);
   auto rt = std::make_shared<Runtime>();
   rt->load = ++loads_;
+  rt->used = ++uses_;
   const auto t0 = Clock::now();
   rt->model = std::make_shared<const ReferenceModel>(models.load_model(model_id));
   if (const auto bytes = models.load_visibility(model_id)) {
@@ -702,7 +710,20 @@ std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
                                        rt->surfaces.get(), rt->free_space.get());
   log()->info("model {} loaded for detection in {:.1f} s ({} reference scans)", model_id,
               seconds_since(t0), rt->model->size());
+  // A loaded model holds its reference images and clouds: ~0.9 GB for paper_lab's 22 scans.
+  // A robot patrols one model at a time; the one before stays for the dashboard's look back.
+  // Jobs still using an evicted model keep it alive through their shared_ptr.
+  constexpr std::size_t kLoadedModels = 2;
+  while (runtimes_.size() >= kLoadedModels) {
+    const auto oldest = std::min_element(
+        runtimes_.begin(), runtimes_.end(),
+        [](const auto& a, const auto& b) { return a.second->used < b.second->used; });
+    log()->info("model {} unloaded: at most {} models are kept loaded", oldest->first,
+                kLoadedModels);
+    runtimes_.erase(oldest);
+  }
   runtimes_[model_id] = rt;
+  metrics_.set("patrol_models_loaded", {}, static_cast<double>(runtimes_.size()));
   return rt;
 }
 

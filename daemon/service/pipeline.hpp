@@ -93,6 +93,7 @@ class Pipeline : public api::PipelineService {
   /// A ready model as detection uses it, loaded once and shared by the jobs.
   struct Runtime {
     std::uint64_t load = 0;  ///< which load of a model this is (ModelCloudKey::model_load)
+    std::uint64_t used = 0;  ///< when runtime() last handed it out (uses_), for eviction
     std::shared_ptr<const ReferenceModel> model;
     std::unique_ptr<VisibilityMap> visibility;
     /// The reference returns, for the detector's pass confirmation (with visibility).
@@ -149,6 +150,7 @@ class Pipeline : public api::PipelineService {
   std::mutex mutex_;
   std::map<std::int64_t, std::shared_ptr<Runtime>> runtimes_;
   std::uint64_t loads_ = 0;  ///< models loaded into runtimes_ so far
+  std::uint64_t uses_ = 0;   ///< runtime() calls so far
   ModelCloudCache clouds_;
   std::map<std::int64_t, PatrolMemory> patrols_;
   std::optional<std::int64_t> current_patrol_;

@@ -431,6 +431,47 @@ TEST(PipelineIntegration, RetentionLetsAStopsBulkGoAndKeepsTheModelAndTheRecord)
   EXPECT_EQ(daemon.terminate(), 0);
 }
 
+TEST(PipelineIntegration, AtMostTwoModelsStayLoadedTheLeastRecentlyUsedGoes) {
+  // Each loaded model holds its reference images (~0.9 GB on the whole paper_lab tour): a
+  // robot patrolling three models in turn must not keep all three.
+  TempDir state;
+  DaemonProcess daemon(state, kOneSweep);
+  daemon.start();
+  const std::string at = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
+  std::vector<std::string> stops;
+  for (const char* name : {"first", "second", "third"}) {
+    stops.push_back(one_stop_patrol(daemon, name, at));
+    ASSERT_FALSE(stops.back().empty());
+  }
+  const auto stop_at = [&](std::size_t k) {
+    const auto job =
+        wait_job(daemon, daemon.call(verb::post, stops[k], "", at).json()["job_id"], 600);
+    EXPECT_EQ(job["state"], "succeeded") << job.dump() << daemon.log();
+  };
+  const auto loads_of = [&](const std::string& model) {
+    const std::string log = daemon.log();
+    const std::string line = "model " + model + " loaded for detection";
+    int n = 0;
+    for (auto pos = log.find(line); pos != std::string::npos; pos = log.find(line, pos + 1)) ++n;
+    return n;
+  };
+  stop_at(0);
+  stop_at(1);
+  EXPECT_EQ(metric(daemon, "patrol_models_loaded"), 2.0);
+  stop_at(0);  // still loaded: the first model is now the more recently used
+  EXPECT_EQ(loads_of("1"), 1);
+  stop_at(2);  // the third goes in, the second (least recently used) out
+  EXPECT_EQ(metric(daemon, "patrol_models_loaded"), 2.0);
+  EXPECT_NE(daemon.log().find("model 2 unloaded: at most 2 models are kept loaded"),
+            std::string::npos)
+      << daemon.log();
+  stop_at(0);
+  EXPECT_EQ(loads_of("1"), 1);
+  stop_at(1);  // loaded again
+  EXPECT_EQ(loads_of("2"), 2);
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
 TEST(PipelineIntegration, TheModelCloudIsServedFromTheCacheUntilTheModelIsRebuilt) {
   TempDir state;
   DaemonProcess daemon(state, kOneSweep);
