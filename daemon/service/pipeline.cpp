@@ -319,6 +319,7 @@ bool Pipeline::delete_model(std::int64_t id, const api::Principal& by) {
       }
     }
     runtimes_.erase(id);
+    ++unloads_;
     metrics_.set("patrol_models_loaded", {}, static_cast<double>(runtimes_.size()));
   }
   forget_clouds(id);
@@ -497,6 +498,7 @@ nlohmann::json Pipeline::build(std::int64_t model_id, JobContext& ctx, double fr
     {
       std::lock_guard lock(mutex_);
       runtimes_.erase(model_id);  // a rebuilt model is loaded afresh
+      ++unloads_;
       metrics_.set("patrol_models_loaded", {}, static_cast<double>(runtimes_.size()));
     }
     forget_clouds(model_id);  // they were made from the previous build
@@ -672,16 +674,52 @@ void Pipeline::forget_clouds(std::int64_t model_id) {
   metrics_.set("patrol_model_cloud_cache_bytes", {}, static_cast<double>(clouds_.stats().bytes));
 }
 
-std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
+std::shared_ptr<Pipeline::Runtime> Pipeline::cached_runtime(std::int64_t model_id) {
   std::lock_guard lock(mutex_);
-  if (const auto it = runtimes_.find(model_id); it != runtimes_.end()) {
-    it->second->used = ++uses_;
-    return it->second;
+  const auto it = runtimes_.find(model_id);
+  if (it == runtimes_.end()) return nullptr;
+  it->second->used = ++uses_;
+  return it->second;
+}
+
+std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
+  if (auto rt = cached_runtime(model_id)) return rt;
+  // A load takes seconds (8.2 s on paper_lab): under a lock of its own, so that status() and
+  // the hardware's health events, which take mutex_, do not wait for it, and two callers do
+  // not load the same model twice.
+  std::lock_guard loading(load_mutex_);
+  if (auto rt = cached_runtime(model_id)) return rt;
+  std::uint64_t unloads = 0;
+  {
+    std::lock_guard lock(mutex_);
+    unloads = unloads_;
   }
-  storage::ModelRepository models(db_);
-  auto rt = std::make_shared<Runtime>();
+  std::shared_ptr<Runtime> rt = load_runtime(model_id);
+  std::lock_guard lock(mutex_);
   rt->load = ++loads_;
   rt->used = ++uses_;
+  // Deleted or rebuilt while it loaded: this caller uses what it read, nobody else.
+  if (unloads_ != unloads) return rt;
+  // A loaded model holds its reference images and clouds: ~0.9 GB for paper_lab's 22 scans.
+  // A robot patrols one model at a time; the one before stays for the dashboard's look back.
+  // Jobs still using an evicted model keep it alive through their shared_ptr.
+  constexpr std::size_t kLoadedModels = 2;
+  while (runtimes_.size() >= kLoadedModels) {
+    const auto oldest = std::min_element(
+        runtimes_.begin(), runtimes_.end(),
+        [](const auto& a, const auto& b) { return a.second->used < b.second->used; });
+    log()->info("model {} unloaded: at most {} models are kept loaded", oldest->first,
+                kLoadedModels);
+    runtimes_.erase(oldest);
+  }
+  runtimes_[model_id] = rt;
+  metrics_.set("patrol_models_loaded", {}, static_cast<double>(runtimes_.size()));
+  return rt;
+}
+
+std::shared_ptr<Pipeline::Runtime> Pipeline::load_runtime(std::int64_t model_id) {
+  storage::ModelRepository models(db_);
+  auto rt = std::make_shared<Runtime>();
   const auto t0 = Clock::now();
   rt->model = std::make_shared<const ReferenceModel>(models.load_model(model_id));
   if (const auto bytes = models.load_visibility(model_id)) {
@@ -710,20 +748,6 @@ std::shared_ptr<Pipeline::Runtime> Pipeline::runtime(std::int64_t model_id) {
                                        rt->surfaces.get(), rt->free_space.get());
   log()->info("model {} loaded for detection in {:.1f} s ({} reference scans)", model_id,
               seconds_since(t0), rt->model->size());
-  // A loaded model holds its reference images and clouds: ~0.9 GB for paper_lab's 22 scans.
-  // A robot patrols one model at a time; the one before stays for the dashboard's look back.
-  // Jobs still using an evicted model keep it alive through their shared_ptr.
-  constexpr std::size_t kLoadedModels = 2;
-  while (runtimes_.size() >= kLoadedModels) {
-    const auto oldest = std::min_element(
-        runtimes_.begin(), runtimes_.end(),
-        [](const auto& a, const auto& b) { return a.second->used < b.second->used; });
-    log()->info("model {} unloaded: at most {} models are kept loaded", oldest->first,
-                kLoadedModels);
-    runtimes_.erase(oldest);
-  }
-  runtimes_[model_id] = rt;
-  metrics_.set("patrol_models_loaded", {}, static_cast<double>(runtimes_.size()));
   return rt;
 }
 

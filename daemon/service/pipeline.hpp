@@ -116,6 +116,9 @@ class Pipeline : public api::PipelineService {
   Hardware& hardware_for_acquisition();
   void on_health(const HardwareHealthEvent& e);
   std::shared_ptr<Runtime> runtime(std::int64_t model_id);
+  std::shared_ptr<Runtime> cached_runtime(std::int64_t model_id);
+  // Reads a ready model and builds its detector; no lock taken.
+  std::shared_ptr<Runtime> load_runtime(std::int64_t model_id);
   /// Drops the model's cached clouds (ModelCloudCache::invalidate): rebuilt or deleted.
   void forget_clouds(std::int64_t model_id);
   // Applies params_.retention (after each patrol stop and patrol's end, on the job's
@@ -149,8 +152,10 @@ class Pipeline : public api::PipelineService {
 
   std::mutex mutex_;
   std::map<std::int64_t, std::shared_ptr<Runtime>> runtimes_;
-  std::uint64_t loads_ = 0;  ///< models loaded into runtimes_ so far
-  std::uint64_t uses_ = 0;   ///< runtime() calls so far
+  std::uint64_t loads_ = 0;    ///< models loaded into runtimes_ so far
+  std::uint64_t uses_ = 0;     ///< runtime() calls so far
+  std::uint64_t unloads_ = 0;  ///< models dropped from runtimes_ by a delete or a rebuild
+  std::mutex load_mutex_;      ///< held while a model loads (runtime())
   ModelCloudCache clouds_;
   std::map<std::int64_t, PatrolMemory> patrols_;
   std::optional<std::int64_t> current_patrol_;
