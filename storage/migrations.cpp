@@ -191,9 +191,24 @@ CREATE INDEX model_tiles_by_model ON model_tiles(model_id, kind);
 ALTER TABLE model_scans RENAME COLUMN features TO record;
 )sql";
 
+// Version 3 indexes what retention (storage/retention.cpp) looks for after every patrol
+// stop, each index holding only the rows that still have bulk: a pass then reads the
+// stops it may let go, not every detection and region of every year. And the outbox by
+// event and the alarms by region, which the retention's tests and the cascades of a
+// deleted event or region would otherwise scan.
+constexpr std::string_view kSchemaV3 = R"sql(
+CREATE INDEX detections_by_scan ON detections(scan_id) WHERE scan_id IS NOT NULL;
+CREATE INDEX detections_with_cloud ON detections(created_at) WHERE cloud IS NOT NULL;
+CREATE INDEX regions_with_crops ON regions(detection_id)
+  WHERE current_crop IS NOT NULL OR reference_crop IS NOT NULL;
+CREATE INDEX alarms_by_region ON alarms(region_id) WHERE region_id IS NOT NULL;
+CREATE INDEX outbox_by_event ON outbox(event_seq);
+)sql";
+
 constexpr std::array kMigrations{
     Migration{1, "initial schema", kSchemaV1},
     Migration{2, "whole reference models (settings tile, reference scan records)", kSchemaV2},
+    Migration{3, "indexes of the rows retention may let go", kSchemaV3},
 };
 
 int user_version(SQLite::Database& db) { return db.execAndGet("PRAGMA user_version").getInt(); }

@@ -13,8 +13,10 @@ namespace {
 
 // The bulk of a patrol stop, each kind as a statement that lets go of its rows older than
 // ?1, oldest first, a batch per write transaction, and a query of the age of its oldest
-// row. Freeing a raw scan's ~4 500 pages takes ~0.2 s (the demo's database): batches of 4
-// scans hold the writer for under a second even when a year of backlog goes at once.
+// row. Each reads only rows that still have bulk (the scans table, which holds nothing
+// else, and the partial indexes of schema version 3), not the records of every year. Freeing a raw
+// scan's ~4 500 pages takes ~0.2 s (the demo's database): batches of 4 scans hold the writer for
+// under a second even when a year of backlog goes at once.
 
 // Not of a patrol still running: its fusion detects a stop again from its raw scan when
 // the daemon restarted during the patrol (Pipeline::finish). A macro, so that the
@@ -29,11 +31,13 @@ constexpr std::array<Bulk, 3> kBulk{{
     // Raw scans of patrol stops: those a detection was made of and no model holds as a
     // reference scan (detections.scan_id becomes NULL). A scan of a tour still being
     // taught has neither and stays: the build will read it.
-    {"DELETE FROM scans WHERE id IN (SELECT s.id FROM detections d JOIN scans s ON s.id = "
-     "d.scan_id WHERE s.created_at < ?1 AND NOT EXISTS (SELECT 1 FROM model_scans m WHERE "
-     "m.scan_id = s.id)" NOT_OF_A_RUNNING_PATROL " ORDER BY s.created_at LIMIT 4)",
-     "SELECT MIN(s.created_at) FROM detections d JOIN scans s ON s.id = d.scan_id WHERE NOT "
-     "EXISTS (SELECT 1 FROM model_scans m WHERE m.scan_id = s.id)" NOT_OF_A_RUNNING_PATROL},
+    {"DELETE FROM scans WHERE id IN (SELECT s.id FROM scans s WHERE s.created_at < ?1 AND "
+     "NOT EXISTS (SELECT 1 FROM model_scans m WHERE m.scan_id = s.id) AND EXISTS (SELECT 1 "
+     "FROM detections d WHERE d.scan_id = s.id" NOT_OF_A_RUNNING_PATROL
+     ") ORDER BY s.created_at LIMIT 4)",
+     "SELECT MIN(s.created_at) FROM scans s WHERE NOT EXISTS (SELECT 1 FROM model_scans m "
+     "WHERE m.scan_id = s.id) AND EXISTS (SELECT 1 FROM detections d WHERE d.scan_id = "
+     "s.id" NOT_OF_A_RUNNING_PATROL ")"},
     // Difference clouds: the detection's record, registration and regions stay.
     {"UPDATE detections SET cloud = NULL WHERE id IN (SELECT d.id FROM detections d WHERE "
      "d.created_at < ?1 AND d.cloud IS NOT NULL" NOT_OF_A_RUNNING_PATROL

@@ -383,7 +383,7 @@ TEST(ModelRepository, AVersionOneModelSurvivesTheMigration) {
         "VALUES (1, 0, '{}', '[]', x'010203')");
   }
   Database db(dir / "p.db");
-  EXPECT_EQ(db.schema_version(), 2);
+  EXPECT_EQ(db.schema_version(), latest_schema_version());
   ModelRepository models(db);
   EXPECT_EQ(models.load_ndt(1).serialise(), whole);  // the R*Tree still finds its tile
   EXPECT_EQ(models.reference_scans(1).at(0).record, (std::vector<std::uint8_t>{1, 2, 3}));
