@@ -19,10 +19,14 @@ namespace {
 // under a second even when a year of backlog goes at once.
 
 // Not of a patrol still running: its fusion detects a stop again from its raw scan when
-// the daemon restarted during the patrol (Pipeline::finish). A macro, so that the
-// statements stay literals.
-#define NOT_OF_A_RUNNING_PATROL \
-  " AND NOT EXISTS (SELECT 1 FROM patrols p WHERE p.id = d.patrol_id AND p.state = 'running')"
+// the daemon restarted during the patrol (Pipeline::finish). A running patrol that neither
+// started nor made a stop since ?2 is abandoned (the robot died during it and nobody
+// finished it): its stops go like a finished patrol's, and a late finish fuses what is
+// left. A macro, so that the statements stay literals.
+#define NOT_OF_A_RUNNING_PATROL                                                                \
+  " AND NOT EXISTS (SELECT 1 FROM patrols p WHERE p.id = d.patrol_id AND p.state = 'running' " \
+  "AND (p.created_at >= ?2 OR EXISTS (SELECT 1 FROM detections l WHERE l.patrol_id = p.id "    \
+  "AND l.created_at >= ?2)))"
 struct Bulk {
   const char* release;
   const char* oldest;
@@ -61,13 +65,23 @@ constexpr const char* kEvents =
     "EXISTS (SELECT 1 FROM outbox o WHERE o.event_seq = e.seq AND o.delivered_at IS NULL) "
     "ORDER BY seq LIMIT 512)";
 
-// Runs `sql` with ?1 = cutoff until it changes no row; the rows it changed.
-std::int64_t release_before(Database& db, const std::string& sql, double cutoff) {
+// Jobs that ended, but for the acquisitions of a model's tour (Pipeline::recorded_scans
+// reads a model's scans from those) and the newest job: SQLite gives a new row the highest
+// id plus one, so without it a job id a client still holds could name another job. A
+// patrol stop's job is ~0.5 KB: ~100 MB a year of hourly patrols.
+constexpr const char* kJobs =
+    "DELETE FROM jobs WHERE id IN (SELECT id FROM jobs WHERE kind <> 'model.scan' AND state IN "
+    "('succeeded', 'failed', 'cancelled') AND finished_at < ?1 AND id < (SELECT MAX(id) FROM "
+    "jobs) ORDER BY id LIMIT 512)";
+
+// Runs `sql` with ?1 = cutoff, ?2 = abandoned until it changes no row; the rows it changed.
+std::int64_t release_before(Database& db, const std::string& sql, double cutoff, double abandoned) {
   std::int64_t total = 0;
   for (;;) {
     const int n = db.write([&](SQLite::Database& tx) {
       SQLite::Statement q(tx, sql);
       q.bind(1, cutoff);
+      if (q.getBindParameterCount() > 1) q.bind(2, abandoned);
       return q.exec();
     });
     if (n == 0) return total;
@@ -75,26 +89,28 @@ std::int64_t release_before(Database& db, const std::string& sql, double cutoff)
   }
 }
 
-std::optional<double> oldest_of(Database& db, const std::string& sql) {
+std::optional<double> oldest_of(Database& db, const std::string& sql, double abandoned) {
   return db.read([&](SQLite::Database& c) -> std::optional<double> {
     SQLite::Statement q(c, sql);
+    q.bind(2, abandoned);
     if (!q.executeStep() || q.getColumn(0).isNull()) return std::nullopt;
     return q.getColumn(0).getDouble();
   });
 }
 
-// The bulk of every patrol stop older than `cutoff`.
-void release_stops_before(Database& db, double cutoff, PruneReport& report) {
-  report.scans_deleted += release_before(db, kBulk[0].release, cutoff);
-  report.clouds_dropped += release_before(db, kBulk[1].release, cutoff);
-  report.crops_dropped += release_before(db, kBulk[2].release, cutoff);
+// The bulk of every patrol stop older than `cutoff`; running patrols idle since
+// `abandoned` count as finished.
+void release_stops_before(Database& db, double cutoff, double abandoned, PruneReport& report) {
+  report.scans_deleted += release_before(db, kBulk[0].release, cutoff, abandoned);
+  report.clouds_dropped += release_before(db, kBulk[1].release, cutoff, abandoned);
+  report.crops_dropped += release_before(db, kBulk[2].release, cutoff, abandoned);
 }
 
 // The age of the oldest patrol stop that still has bulk; nullopt when none has.
-std::optional<double> oldest_stop(Database& db) {
+std::optional<double> oldest_stop(Database& db, double abandoned) {
   std::optional<double> oldest;
   for (const Bulk& b : kBulk) {
-    const auto t = oldest_of(db, b.oldest);
+    const auto t = oldest_of(db, b.oldest, abandoned);
     if (t && (!oldest || *t < *oldest)) oldest = t;
   }
   return oldest;
@@ -109,14 +125,32 @@ std::int64_t available_on_file_system(const Database& db) {
       space.available, static_cast<std::uintmax_t>(std::numeric_limits<std::int64_t>::max())));
 }
 
-bool short_of_space(Database& db, const RetentionPolicy& policy) {
-  const DatabaseSpace s = database_space(db);
-  if (policy.max_bytes > 0 && s.in_use > policy.max_bytes) return true;
+bool below_floor(Database& db, const RetentionPolicy& policy) {
   if (policy.min_free_bytes <= 0) return false;
+  const DatabaseSpace s = database_space(db);
   const std::int64_t fs = available_on_file_system(db);
   const std::int64_t room =
       fs > std::numeric_limits<std::int64_t>::max() - s.free_pages ? fs : fs + s.free_pages;
   return room < policy.min_free_bytes;
+}
+
+bool short_of_space(Database& db, const RetentionPolicy& policy) {
+  if (policy.max_bytes > 0 && database_space(db).in_use > policy.max_bytes) return true;
+  return below_floor(db, policy);
+}
+
+// While `pressed` holds, the oldest stops first: all stops of the oldest time at a time.
+// False when it still holds with nothing left to let go of.
+bool release_oldest_while(Database& db, const RetentionPolicy& policy,
+                          bool (*pressed)(Database&, const RetentionPolicy&), double abandoned,
+                          PruneReport& report) {
+  while (pressed(db, policy)) {
+    const auto oldest = oldest_stop(db, abandoned);
+    if (!oldest) return false;
+    release_stops_before(db, std::nextafter(*oldest, std::numeric_limits<double>::infinity()),
+                         abandoned, report);
+  }
+  return true;
 }
 
 }  // namespace
@@ -133,21 +167,23 @@ DatabaseSpace database_space(Database& db) {
 PruneReport prune(Database& db, const RetentionPolicy& policy, double now) {
   PruneReport report;
   report.bytes_in_use_before = database_space(db).in_use;
+  // With no age limit no patrol is ever abandoned.
+  const double cutoff = policy.max_age_days > 0.0 ? now - policy.max_age_days * 86400.0
+                                                  : -std::numeric_limits<double>::infinity();
   if (policy.max_age_days > 0.0) {
-    const double cutoff = now - policy.max_age_days * 86400.0;
-    release_stops_before(db, cutoff, report);
-    report.events_deleted += release_before(db, kEvents, cutoff);
+    release_stops_before(db, cutoff, cutoff, report);
+    report.events_deleted += release_before(db, kEvents, cutoff, cutoff);
+    report.jobs_deleted += release_before(db, kJobs, cutoff, cutoff);
   }
-  // Under pressure, the oldest stops first: all stops of the oldest time at a time.
-  while (short_of_space(db, policy)) {
-    const auto oldest = oldest_stop(db);
-    if (!oldest) {
-      report.short_of_space = true;
-      break;
-    }
-    release_stops_before(db, std::nextafter(*oldest, std::numeric_limits<double>::infinity()),
-                         report);
+  // Under pressure, the oldest stops first. Below the floor with all those gone, the disk
+  // is about to fill and then no stop could be stored at all: the lesser evil is to let a
+  // running patrol's stops go too (a restart during it can then no longer detect them
+  // again at its end). Not for the cap: that one is a choice, not a full disk.
+  if (!release_oldest_while(db, policy, short_of_space, cutoff, report) &&
+      below_floor(db, policy)) {
+    release_oldest_while(db, policy, below_floor, std::numeric_limits<double>::infinity(), report);
   }
+  report.short_of_space = short_of_space(db, policy);
   report.bytes_in_use_after = database_space(db).in_use;
   return report;
 }

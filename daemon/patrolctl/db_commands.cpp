@@ -84,7 +84,8 @@ int db_prune(const std::vector<std::string>& args) {
   const storage::RetentionPolicy defaults;
   po::options_description opt = db_option();
   opt.add_options()("days", po::value<double>()->default_value(defaults.max_age_days),
-                    "patrol stops older than this lose raw scan, cloud and crops (0: none)")(
+                    "patrol stops older than this lose raw scan, cloud and crops; older ended jobs "
+                    "and delivered events go (0: none)")(
       "max-bytes", po::value<std::int64_t>()->default_value(defaults.max_bytes),
       "the oldest stops go first past this many bytes of data (0: no cap)")(
       "min-free-bytes", po::value<std::int64_t>()->default_value(defaults.min_free_bytes),
@@ -105,11 +106,12 @@ int db_prune(const std::vector<std::string>& args) {
   const storage::PruneReport r = storage::prune(db, policy, now);
   std::cout << db.path().string() << ": " << r.scans_deleted << " raw patrol scans, "
             << r.clouds_dropped << " difference clouds, the crops of " << r.crops_dropped
-            << " regions and " << r.events_deleted << " events let go; " << r.bytes_in_use_after
-            << " bytes of data (was " << r.bytes_in_use_before << ")\n";
+            << " regions, " << r.events_deleted << " events and " << r.jobs_deleted
+            << " jobs let go; " << r.bytes_in_use_after << " bytes of data (was "
+            << r.bytes_in_use_before << ")\n";
   if (r.short_of_space) {
     std::cout << "still over the cap or below the floor: what remains is always kept (models, "
-                 "alarms, detection records, the stops of a running patrol)\n";
+                 "alarms, detection records; under the cap alone, the stops of a running patrol)\n";
   }
   return 0;
 }

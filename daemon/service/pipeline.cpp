@@ -966,11 +966,12 @@ void Pipeline::keep_within_retention() {
     return;
   }
   metrics_.set("patrol_database_bytes", {}, static_cast<double>(r.bytes_in_use_after));
-  if (r.scans_deleted + r.clouds_dropped + r.crops_dropped + r.events_deleted > 0) {
+  if (r.scans_deleted + r.clouds_dropped + r.crops_dropped + r.events_deleted + r.jobs_deleted >
+      0) {
     log()->info(
-        "retention: {} raw patrol scans, {} difference clouds, the crops of {} regions and {} "
-        "events let go; {:.1f} MB of data in the database (was {:.1f})",
-        r.scans_deleted, r.clouds_dropped, r.crops_dropped, r.events_deleted,
+        "retention: {} raw patrol scans, {} difference clouds, the crops of {} regions, {} "
+        "events and {} jobs let go; {:.1f} MB of data in the database (was {:.1f})",
+        r.scans_deleted, r.clouds_dropped, r.crops_dropped, r.events_deleted, r.jobs_deleted,
         static_cast<double>(r.bytes_in_use_after) / 1e6,
         static_cast<double>(r.bytes_in_use_before) / 1e6);
   }
@@ -978,7 +979,8 @@ void Pipeline::keep_within_retention() {
     log()->warn(
         "retention: the database is over database.max_bytes or its disk below "
         "database.min_free_bytes with only what is always kept left (models, alarms, "
-        "detection records, the stops of a running patrol); {:.1f} MB of data",
+        "detection records; under the cap alone, the stops of a running patrol); {:.1f} MB of "
+        "data",
         static_cast<double>(r.bytes_in_use_after) / 1e6);
   }
 }
@@ -1015,13 +1017,16 @@ nlohmann::json Pipeline::finish(std::int64_t patrol_id, const api::Principal& by
       kept = patrols_[patrol_id].kept;
     }
     // Detections this process did not make (it was restarted during the patrol) are
-    // detected again from their stored scans at their stored poses.
+    // detected again from their stored scans at their stored poses. Retention may have let
+    // a stop's raw scan go (a patrol abandoned, a disk about to fill): one kept in memory
+    // still counts, one to detect again cannot.
     for (const auto& d : repo.of_patrol(patrol_id)) {
-      if (d.outcome != storage::DetectionOutcome::kDetected || !d.scan_id) continue;
+      if (d.outcome != storage::DetectionOutcome::kDetected) continue;
       if (const auto it = kept.find(d.id); it != kept.end()) {
         scans.push_back(it->second);
         continue;
       }
+      if (!d.scan_id) continue;
       const auto reg = nlohmann::json::parse(d.registration_json, nullptr, false);
       const auto T = pose_from_json(reg.is_object() ? reg.value("T_model_robot", nlohmann::json())
                                                     : nlohmann::json());

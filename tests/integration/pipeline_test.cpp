@@ -27,6 +27,7 @@
 #include "daemon_process.hpp"
 #include "hardware/sim/ground_truth.hpp"
 #include "hardware/sim/scene.hpp"
+#include "storage/database.hpp"
 
 namespace patrol::testing {
 namespace {
@@ -387,24 +388,38 @@ double metric(const DaemonProcess& daemon, const std::string& series) {
   return std::stod(text.substr(at + series.size() + 1));
 }
 
-TEST(PipelineIntegration, RetentionLetsAStopsBulkGoAndKeepsTheModelAndTheRecord) {
-  // A cap of one byte: a patrol stop's raw scan and cloud stay while its patrol runs (a
-  // restarted daemon detects them again at the end) and go once it is finished; what is
-  // always kept stays (the model with its reference scan, the detection's record).
-  TempDir state;
-  DaemonProcess daemon(state, kOneSweep + "database: {max_bytes: 1}\n");
-  daemon.start();
-  const std::string at = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
-  const std::string stops = one_stop_patrol(daemon, "kept", at);
-  ASSERT_FALSE(stops.empty());
-  const auto stop = wait_job(daemon, daemon.call(verb::post, stops, "", at).json()["job_id"], 600);
-  ASSERT_EQ(stop["state"], "succeeded") << stop.dump() << daemon.log();
-  ASSERT_EQ(stop["result"]["outcome"], "detected");
+// The daemon's configuration for the retention tests: a cap of one byte, so that every
+// pass lets go of all it may.
+const std::string kOneByteCap = kOneSweep + "database: {max_bytes: 1}\n";
+const std::string kLabMiddle = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
 
-  const std::string detection =
-      "/api/v1/detections/" + std::to_string(stop["result"]["detection_id"].get<int>());
+// A patrol of one stop at the lab's middle, the stop made and stored; the patrol runs on.
+struct StoredStop {
+  std::string patrol;     // /api/v1/patrols/{id}
+  std::string detection;  // /api/v1/detections/{id}; empty when the stop failed
+};
+StoredStop store_one_stop(const DaemonProcess& daemon, const std::string& name) {
+  const std::string stops = one_stop_patrol(daemon, name, kLabMiddle);
+  if (stops.empty()) return {};
+  const auto stop =
+      wait_job(daemon, daemon.call(verb::post, stops, "", kLabMiddle).json()["job_id"], 600);
+  EXPECT_EQ(stop["state"], "succeeded") << stop.dump() << daemon.log();
+  EXPECT_EQ(stop["result"]["outcome"], "detected") << stop.dump();
+  if (stop["state"] != "succeeded") return {};
+  return {stops.substr(0, stops.rfind('/')),
+          "/api/v1/detections/" + std::to_string(stop["result"]["detection_id"].get<int>())};
+}
+
+TEST(PipelineIntegration, RetentionLetsAStopsBulkGoAndKeepsTheModelAndTheRecord) {
+  // A patrol stop's raw scan and cloud stay while its patrol runs (a restarted daemon
+  // detects them again at the end) and go once it is finished; what is always kept stays
+  // (the model with its reference scan, the detection's record).
+  TempDir state;
+  DaemonProcess daemon(state, kOneByteCap);
+  daemon.start();
+  const auto [patrol, detection] = store_one_stop(daemon, "kept");
+  ASSERT_FALSE(detection.empty());
   EXPECT_EQ(daemon.call(verb::get, detection + "/cloud").status, 200);
-  const std::string patrol = stops.substr(0, stops.rfind('/'));
   const auto finished =
       wait_job(daemon, daemon.call(verb::post, patrol + "/finish").json()["job_id"], 600);
   ASSERT_EQ(finished["state"], "succeeded") << finished.dump() << daemon.log();
@@ -428,6 +443,69 @@ TEST(PipelineIntegration, RetentionLetsAStopsBulkGoAndKeepsTheModelAndTheRecord)
   EXPECT_NE(log.find("retention: 1 raw patrol scans, 1 difference clouds"), std::string::npos)
       << log;
   EXPECT_NE(log.find("only what is always kept left"), std::string::npos) << log;
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+TEST(PipelineIntegration, ARetentionPassThatFailsLosesNothingAndTheNextOneGoesOn) {
+  // The pass runs on a stop's job once the stop is stored: a storage error in it (a full
+  // disk, a lock held past the timeout) must not fail the job nor lose a row, and the next
+  // pass must go on. A trigger makes the database refuse to let a raw scan go.
+  TempDir state;
+  DaemonProcess daemon(state, kOneByteCap);
+  daemon.start();
+  const auto [patrol, detection] = store_one_stop(daemon, "refused");
+  ASSERT_FALSE(detection.empty());
+
+  storage::Database db(daemon.database());
+  db.write([](SQLite::Database& tx) {
+    tx.exec(
+        "CREATE TRIGGER test_keeps_scans BEFORE DELETE ON scans "
+        "BEGIN SELECT RAISE(ABORT, 'the test keeps its scans'); END");
+  });
+  const auto finished =
+      wait_job(daemon, daemon.call(verb::post, patrol + "/finish").json()["job_id"], 600);
+  ASSERT_EQ(finished["state"], "succeeded") << finished.dump() << daemon.log();
+  EXPECT_NE(daemon.log().find("the test keeps its scans"), std::string::npos) << daemon.log();
+  const auto kept = daemon.call(verb::get, detection);
+  EXPECT_FALSE(kept.json()["scan_id"].is_null()) << kept.body;
+  EXPECT_EQ(daemon.call(verb::get, detection + "/cloud").status, 200);
+
+  // The next stop's pass, with the database willing again, lets the finished stop go.
+  db.write([](SQLite::Database& tx) { tx.exec("DROP TRIGGER test_keeps_scans"); });
+  const auto model = daemon.call(verb::get, patrol).json()["model_id"].get<int>();
+  const auto next = daemon.call(verb::post, "/api/v1/patrols", "",
+                                R"({"model_id": )" + std::to_string(model) + "}");
+  ASSERT_EQ(next.status, 201) << next.body;
+  const std::string next_stops =
+      "/api/v1/patrols/" + std::to_string(next.json()["id"].get<int>()) + "/scans";
+  const auto again =
+      wait_job(daemon, daemon.call(verb::post, next_stops, "", kLabMiddle).json()["job_id"], 600);
+  ASSERT_EQ(again["state"], "succeeded") << again.dump() << daemon.log();
+  EXPECT_TRUE(daemon.call(verb::get, detection).json()["scan_id"].is_null());
+  EXPECT_EQ(daemon.call(verb::get, detection + "/cloud").status, 404);
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+TEST(PipelineIntegration, BelowTheFreeSpaceFloorARunningPatrolsStopsGoAndItsEndStillFusesThem) {
+  // A floor no disk meets: the disk is "about to fill", so the stop's raw scan and cloud go
+  // at once although its patrol runs; its end fuses the detection it holds in memory.
+  TempDir state;
+  DaemonProcess daemon(state, kOneSweep + "database: {min_free_bytes: 1152921504606846976}\n");
+  daemon.start();
+  const auto [patrol, detection] = store_one_stop(daemon, "floor");
+  ASSERT_FALSE(detection.empty());
+  const auto record = daemon.call(verb::get, detection).json();
+  EXPECT_TRUE(record["scan_id"].is_null()) << record.dump();
+  EXPECT_TRUE(record["cloud"].is_null()) << record.dump();
+
+  const auto finished =
+      wait_job(daemon, daemon.call(verb::post, patrol + "/finish").json()["job_id"], 600);
+  ASSERT_EQ(finished["state"], "succeeded") << finished.dump() << daemon.log();
+  EXPECT_EQ(finished["result"]["detections"], 1) << finished.dump();
+  EXPECT_EQ(finished["result"]["redetected"], 0) << finished.dump();
+  EXPECT_NE(daemon.log().find("retention: 1 raw patrol scans, 1 difference clouds"),
+            std::string::npos)
+      << daemon.log();
   EXPECT_EQ(daemon.terminate(), 0);
 }
 

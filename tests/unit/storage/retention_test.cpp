@@ -5,6 +5,7 @@
 #include "storage/alarm_repository.hpp"
 #include "storage/detection_repository.hpp"
 #include "storage/event_log.hpp"
+#include "storage/job_repository.hpp"
 #include "storage/model_repository.hpp"
 #include "storage/scan_repository.hpp"
 #include "storage/webhook_repository.hpp"
@@ -150,39 +151,94 @@ TEST(Retention, ACapBelowWhatIsAlwaysKeptSaysSo) {
   EXPECT_TRUE(AlarmRepository(p.db).find(p.alarm).has_value());
 }
 
+// A stop of a patrol still running, made at `at`.
+struct RunningStop {
+  std::int64_t patrol = 0;
+  std::int64_t detection = 0;
+  std::int64_t scan = 0;
+  std::int64_t region = 0;
+};
+RunningStop running_stop(Premises& p, std::int64_t patrol, double at) {
+  DetectionRecord d;
+  d.scan_id = p.scan(at);
+  d.model_id = p.model;
+  d.patrol_id = patrol;
+  d.registration_json = "{}";
+  d.created_at = at;
+  d.cloud.assign(kCloudBytes, 7);
+  std::vector<RegionRecord> regions{{0, "colour", "{}", {1}, {2}}};
+  const std::int64_t id = DetectionRepository(p.db).insert(d, regions).id;
+  return {patrol, id, *d.scan_id, regions[0].id};
+}
+
 TEST(Retention, TheStopsOfARunningPatrolStay) {
   // After a restart, the patrol's fusion detects its stops again from their raw scans.
   Premises p(2);
   DetectionRepository detections(p.db);
   const std::int64_t running = detections.start_patrol(p.model, kNow - 60 * kDay).id;
-  DetectionRecord d;
-  d.scan_id = p.scan(kNow - 60 * kDay);
-  d.model_id = p.model;
-  d.patrol_id = running;
-  d.registration_json = "{}";
-  d.created_at = kNow - 60 * kDay;
-  d.cloud.assign(kCloudBytes, 7);
-  std::vector<RegionRecord> regions{{0, "colour", "{}", {1}, {2}}};
-  const std::int64_t id = detections.insert(d, regions).id;
+  // Its first stop is older than the age limit, its last one is not: the patrol is alive.
+  const RunningStop old = running_stop(p, running, kNow - 60 * kDay);
+  running_stop(p, running, kNow - 29 * kDay);
 
   const PruneReport r = prune(p.db, {30.0, 1, 0}, kNow);
   EXPECT_TRUE(r.short_of_space);
   EXPECT_EQ(r.scans_deleted, 2);  // the finished patrol's
-  EXPECT_TRUE(ScanRepository(p.db).find(*d.scan_id).has_value());
-  EXPECT_TRUE(detections.find(id)->has_cloud);
-  EXPECT_EQ(detections.region(regions[0].id)->current_crop, (std::vector<std::uint8_t>{1}));
+  EXPECT_TRUE(ScanRepository(p.db).find(old.scan).has_value());
+  EXPECT_TRUE(detections.find(old.detection)->has_cloud);
+  EXPECT_EQ(detections.region(old.region)->current_crop, (std::vector<std::uint8_t>{1}));
   // Finished, it is a patrol like the others.
   detections.end_patrol(running, PatrolState::kFinished, kNow);
   EXPECT_EQ(prune(p.db, by_age(30.0), kNow).scans_deleted, 1);
-  EXPECT_FALSE(detections.find(id)->has_cloud);
+  EXPECT_FALSE(detections.find(old.detection)->has_cloud);
 }
 
-TEST(Retention, AFloorOfFreeSpaceBeyondTheDiskLetsAllBulkGo) {
+TEST(Retention, ARunningPatrolIdleForLongerThanTheAgeLimitIsAbandoned) {
+  // The robot died during it and nobody finished it: kept for ever, its stops would
+  // hold their bulk for ever.
+  Premises p(1);
+  DetectionRepository detections(p.db);
+  const std::int64_t idle = detections.start_patrol(p.model, kNow - 45 * kDay).id;
+  const RunningStop first = running_stop(p, idle, kNow - 45 * kDay);
+  const RunningStop last = running_stop(p, idle, kNow - 31 * kDay);
+  // Started 31 days ago and never stopped anywhere: abandoned too, nothing to let go.
+  detections.start_patrol(p.model, kNow - 31 * kDay);
+  // Started yesterday, a stop today: alive.
+  const std::int64_t alive = detections.start_patrol(p.model, kNow - kDay).id;
+  const RunningStop today = running_stop(p, alive, kNow);
+
+  // No age limit: no patrol is abandoned, however old.
+  EXPECT_EQ(prune(p.db, by_age(0.0), kNow + 400 * kDay).scans_deleted, 0);
+  // A cap alone does not abandon one either.
+  EXPECT_TRUE(prune(p.db, {0.0, 1, 0}, kNow).short_of_space);
+  EXPECT_TRUE(ScanRepository(p.db).find(first.scan).has_value());
+
+  const PruneReport r = prune(p.db, by_age(30.0), kNow);
+  EXPECT_EQ(r.scans_deleted, 2);
+  EXPECT_EQ(r.clouds_dropped, 2);
+  EXPECT_EQ(r.crops_dropped, 2);
+  EXPECT_FALSE(ScanRepository(p.db).find(first.scan).has_value());
+  EXPECT_FALSE(detections.find(last.detection)->has_cloud);
+  EXPECT_TRUE(detections.region(last.region)->current_crop.empty());
+  EXPECT_TRUE(ScanRepository(p.db).find(today.scan).has_value());
+  EXPECT_TRUE(detections.find(today.detection)->has_cloud);
+  // The patrol is still running: only its bulk went, its records stay for a late finish.
+  EXPECT_EQ(detections.find_patrol(idle)->state, PatrolState::kRunning);
+  EXPECT_EQ(p.count("SELECT COUNT(*) FROM detections"), 4);
+}
+
+TEST(Retention, AFloorOfFreeSpaceBeyondTheDiskLetsAllBulkGoARunningPatrolsToo) {
   Premises p(3);
+  // A disk about to fill would store no stop at all: a running patrol's stops go too.
+  const std::int64_t running = DetectionRepository(p.db).start_patrol(p.model, kNow - kDay).id;
+  const RunningStop stop = running_stop(p, running, kNow);
   // More room than any file system here has: everything that may go, goes.
   const PruneReport short_of = prune(p.db, {0.0, 0, std::int64_t{1} << 62}, kNow);
   EXPECT_TRUE(short_of.short_of_space);
-  EXPECT_EQ(short_of.scans_deleted, 3);
+  EXPECT_EQ(short_of.scans_deleted, 4);
+  EXPECT_EQ(short_of.clouds_dropped, 4);
+  EXPECT_FALSE(ScanRepository(p.db).find(stop.scan).has_value());
+  EXPECT_TRUE(DetectionRepository(p.db).region(stop.region)->current_crop.empty());
+  EXPECT_EQ(DetectionRepository(p.db).find_patrol(running)->state, PatrolState::kRunning);
   // A floor of one byte is always met.
   Premises q(3);
   const PruneReport met = prune(q.db, {0.0, 0, 1}, kNow);
@@ -218,6 +274,42 @@ TEST(Retention, OldEventsGoOnlyOnceEveryWebhookHasThem) {
   EXPECT_EQ(hooks.due(kNow, 10)[0].event.seq, owed);
   EXPECT_EQ(events.append("alarm.raised", {{"n", 4}}, kNow).seq, recent + 1);
   EXPECT_TRUE(db.integrity_problems().empty());
+}
+
+TEST(Retention, EndedJobsGoButATourAcquisitionAndAJobNotEndedStay) {
+  TempDir dir;
+  Database db(dir / "p.db");
+  JobRepository jobs(db);
+  const auto ended = [&](const std::string& kind, JobState state, double at) {
+    const std::int64_t id = jobs.create(kind, {{"model_id", 1}}, at - 10).id;
+    jobs.start(id, at - 5);
+    jobs.finish(id, state, nlohmann::json{{"scan_ids", {7}}}, std::nullopt, at);
+    return id;
+  };
+  const std::int64_t stop = ended("patrol.scan", JobState::kSucceeded, kNow - 31 * kDay);
+  const std::int64_t failed = ended("model.build", JobState::kFailed, kNow - 40 * kDay);
+  // Pipeline::recorded_scans reads a tour's scans from these, however old.
+  const std::int64_t tour = ended("model.scan", JobState::kSucceeded, kNow - 400 * kDay);
+  const std::int64_t recent = ended("patrol.scan", JobState::kSucceeded, kNow - 29 * kDay);
+  // Queued long ago and never run (the daemon marks such jobs failed when it starts).
+  const std::int64_t queued = jobs.create("db.backup", {}, kNow - 60 * kDay).id;
+
+  EXPECT_EQ(prune(db, by_age(0.0), kNow).jobs_deleted, 0);
+  const PruneReport r = prune(db, by_age(30.0), kNow);
+  EXPECT_EQ(r.jobs_deleted, 2);
+  EXPECT_FALSE(jobs.find(stop).has_value());
+  EXPECT_FALSE(jobs.find(failed).has_value());
+  EXPECT_TRUE(jobs.find(tour).has_value());
+  EXPECT_TRUE(jobs.find(recent).has_value());
+  EXPECT_EQ(jobs.find(queued)->state, JobState::kQueued);
+
+  // The newest job stays however old, so that its id is never given to another one.
+  const std::int64_t last = ended("db.backup", JobState::kSucceeded, kNow - 35 * kDay);
+  jobs.finish(queued, JobState::kCancelled, std::nullopt, std::nullopt, kNow - 33 * kDay);
+  EXPECT_EQ(prune(db, by_age(30.0), kNow).jobs_deleted, 1);
+  EXPECT_FALSE(jobs.find(queued).has_value());
+  EXPECT_TRUE(jobs.find(last).has_value());
+  EXPECT_EQ(jobs.create("patrol.scan", {}, kNow).id, last + 1);
 }
 
 }  // namespace
