@@ -95,6 +95,13 @@ void strip_for_fusion(ScanDetection& d) {
   d.disappeared_points = PointCloud();
 }
 
+// The detection a patrol's end stores its fused regions in (Pipeline::finish). Not told by
+// its missing scan: a stop's detection loses its scan too when retention lets it go.
+bool holds_fused_regions(const storage::DetectionRecord& d) {
+  const auto r = nlohmann::json::parse(d.registration_json, nullptr, false);
+  return r.is_object() && r.value("fusion", false);
+}
+
 nlohmann::json registration_json(const ModelRegistration& r) {
   nlohmann::json j = storage::to_json(r.registration);
   j["T_model_robot"] = storage::pose_json(r.T_model_robot);
@@ -783,10 +790,11 @@ std::optional<nlohmann::json> Pipeline::find_patrol(std::int64_t id) {
   nlohmann::json detections = nlohmann::json::array();
   std::size_t localised = 0;
   for (const auto& d : repo.of_patrol(id)) {
-    if (!d.scan_id) continue;  // the patrol's fused regions, below
+    if (holds_fused_regions(d)) continue;
     localised += d.outcome == storage::DetectionOutcome::kDetected ? 1U : 0U;
-    detections.push_back(
-        {{"id", d.id}, {"scan_id", *d.scan_id}, {"outcome", to_string(d.outcome)}});
+    detections.push_back({{"id", d.id},
+                          {"scan_id", d.scan_id ? nlohmann::json(*d.scan_id) : nlohmann::json()},
+                          {"outcome", to_string(d.outcome)}});
   }
   return nlohmann::json{
       {"id", p->id},

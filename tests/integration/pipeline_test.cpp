@@ -433,7 +433,14 @@ TEST(PipelineIntegration, RetentionLetsAStopsBulkGoAndKeepsTheModelAndTheRecord)
   EXPECT_EQ(cloud.status, 404);
   EXPECT_NE(cloud.body.find("has no difference cloud"), std::string::npos) << cloud.body;
 
-  const auto model = daemon.call(verb::get, patrol).json()["model_id"].get<int>();
+  // The stop still counts as the patrol's stop without its scan.
+  const auto p = daemon.call(verb::get, patrol).json();
+  EXPECT_EQ(p["stops"], 1) << p.dump();
+  EXPECT_EQ(p["localised"], 1) << p.dump();
+  ASSERT_EQ(p["detections"].size(), 1U) << p.dump();
+  EXPECT_TRUE(p["detections"][0]["scan_id"].is_null()) << p.dump();
+
+  const auto model = p["model_id"].get<int>();
   const auto m = daemon.call(verb::get, "/api/v1/models/" + std::to_string(model)).json();
   EXPECT_EQ(m["status"], "ready");
   ASSERT_EQ(m["reference_poses"].size(), 1U);
