@@ -42,7 +42,7 @@ struct Config {
   int database_readers = 4;
   int database_busy_timeout_ms = 5000;
   /// What the database lets go of as patrols accumulate (database.retention_days,
-  /// max_bytes, min_free_bytes), applied after every patrol stop.
+  /// max_bytes, min_free_bytes), applied before and after storing every patrol stop.
   storage::RetentionPolicy retention;
 
   // --- hardware

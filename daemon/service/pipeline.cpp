@@ -848,6 +848,9 @@ nlohmann::json Pipeline::detect_stop(std::int64_t patrol_id, std::int64_t model_
   Scan scan = colourise(a.raw, hardware().calibration());
   timings["colourise_s"] = seconds_since(t0);
 
+  // Room first: when the disk filled from elsewhere since the last pass, the stop would be
+  // refused, and a refused stop runs no pass after it; every stop after it would be too.
+  keep_within_retention();
   t0 = Clock::now();
   storage::ScanRecord rec;
   rec.kind = storage::ScanKind::kLaser;
@@ -969,7 +972,8 @@ void Pipeline::keep_within_retention() {
   try {
     r = storage::prune(db_, params_.retention, now_());
   } catch (const storage::StorageError& e) {
-    // The stop itself is stored: its job succeeded, and the next stop tries again.
+    // A pass that fails loses nothing: the stop or the patrol's end goes on, and the next
+    // pass tries again.
     log()->error("retention: {}", e.what());
     return;
   }
@@ -1066,6 +1070,7 @@ nlohmann::json Pipeline::finish(std::int64_t patrol_id, const api::Principal& by
     regions.push_back({0, std::string(to_string(r.kind)), to_json(r).dump(),
                        png(r.current_crop.bgr), png(r.reference_crop.bgr)});
   }
+  keep_within_retention();  // room first, as for a stop
   det = repo.insert(det, regions);
 
   ctx.progress(0.8, "raising alarms");

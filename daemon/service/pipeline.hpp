@@ -38,7 +38,8 @@ struct PipelineParams {
   /// A new alarm whose centroid lies within this of an open alarm of the same model and
   /// kind is that alarm (seen again), metres.
   double same_place_m = 0.5;
-  /// Applied after every patrol stop: the stops' bulk goes before the disk fills.
+  /// Applied before and after storing every patrol stop: the stops' bulk goes before the
+  /// disk fills.
   storage::RetentionPolicy retention;
 };
 
@@ -121,8 +122,8 @@ class Pipeline : public api::PipelineService {
   std::shared_ptr<Runtime> load_runtime(std::int64_t model_id);
   /// Drops the model's cached clouds (ModelCloudCache::invalidate): rebuilt or deleted.
   void forget_clouds(std::int64_t model_id);
-  // Applies params_.retention (after each patrol stop and patrol's end, on the job's
-  // thread).
+  // Applies params_.retention (just before and after storing each patrol stop and
+  // patrol's end, on the job's thread).
   void keep_within_retention();
   std::vector<std::optional<std::int64_t>> recorded_scans(std::int64_t model_id);
 

@@ -391,6 +391,9 @@ double metric(const DaemonProcess& daemon, const std::string& series) {
 // The daemon's configuration for the retention tests: a cap of one byte, so that every
 // pass lets go of all it may.
 const std::string kOneByteCap = kOneSweep + "database: {max_bytes: 1}\n";
+// A floor of free space no disk meets (2^60 bytes): the disk is "about to fill".
+const std::string kFloorNoDiskMeets =
+    kOneSweep + "database: {min_free_bytes: 1152921504606846976}\n";
 const std::string kLabMiddle = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
 
 // A patrol of one stop at the lab's middle, the stop made and stored; the patrol runs on.
@@ -494,10 +497,10 @@ TEST(PipelineIntegration, ARetentionPassThatFailsLosesNothingAndTheNextOneGoesOn
 }
 
 TEST(PipelineIntegration, BelowTheFreeSpaceFloorARunningPatrolsStopsGoAndItsEndStillFusesThem) {
-  // A floor no disk meets: the disk is "about to fill", so the stop's raw scan and cloud go
-  // at once although its patrol runs; its end fuses the detection it holds in memory.
+  // The stop's raw scan and cloud go at once although its patrol runs; its end fuses the
+  // detection it holds in memory.
   TempDir state;
-  DaemonProcess daemon(state, kOneSweep + "database: {min_free_bytes: 1152921504606846976}\n");
+  DaemonProcess daemon(state, kFloorNoDiskMeets);
   daemon.start();
   const auto [patrol, detection] = store_one_stop(daemon, "floor");
   ASSERT_FALSE(detection.empty());
@@ -513,6 +516,40 @@ TEST(PipelineIntegration, BelowTheFreeSpaceFloorARunningPatrolsStopsGoAndItsEndS
   EXPECT_NE(daemon.log().find("retention: 1 raw patrol scans, 1 difference clouds"),
             std::string::npos)
       << daemon.log();
+  EXPECT_EQ(daemon.terminate(), 0);
+}
+
+TEST(PipelineIntegration, WhenTheDiskFilledFromElsewhereAStopMakesRoomBeforeItIsStored) {
+  // Two stops stored with room to spare. Then the disk fills from elsewhere: the daemon
+  // comes back with a floor no disk meets, and a trigger refuses a fourth raw scan (the
+  // model's and the two stops' are there) as a full disk would. With a pass only after
+  // storing, no pass would ever run again and every stop would be refused.
+  TempDir state;
+  DaemonProcess daemon(state, kOneSweep + "database: {min_free_bytes: 0}\n");
+  daemon.start();
+  const auto [patrol, first] = store_one_stop(daemon, "filled");
+  ASSERT_FALSE(first.empty());
+  const std::string stops = patrol + "/scans";
+  const auto second =
+      wait_job(daemon, daemon.call(verb::post, stops, "", kLabMiddle).json()["job_id"], 600);
+  ASSERT_EQ(second["state"], "succeeded") << second.dump() << daemon.log();
+  ASSERT_EQ(daemon.terminate(), 0);
+
+  std::ofstream(state / "patrold.yaml") << kFloorNoDiskMeets;
+  storage::Database(daemon.database()).write([](SQLite::Database& tx) {
+    tx.exec(
+        "CREATE TRIGGER test_disk_full BEFORE INSERT ON scans WHEN (SELECT COUNT(*) FROM "
+        "scans) >= 3 BEGIN SELECT RAISE(ABORT, 'database or disk is full'); END");
+  });
+  daemon.start();
+  const auto third =
+      wait_job(daemon, daemon.call(verb::post, stops, "", kLabMiddle).json()["job_id"], 600);
+  ASSERT_EQ(third["state"], "succeeded") << third.dump() << daemon.log();
+  // The room came from the patrol's own earlier stops: nothing else could go.
+  EXPECT_TRUE(daemon.call(verb::get, first).json()["scan_id"].is_null());
+  const auto p = daemon.call(verb::get, patrol).json();
+  EXPECT_EQ(p["stops"], 3) << p.dump();
+  EXPECT_EQ(p["localised"], 3) << p.dump();
   EXPECT_EQ(daemon.terminate(), 0);
 }
 
