@@ -19,14 +19,14 @@ namespace {
 // under a second even when a year of backlog goes at once.
 
 // Not of a patrol still running: its fusion detects a stop again from its raw scan when
-// the daemon restarted during the patrol (Pipeline::finish). A running patrol that neither
-// started nor made a stop since ?2 is abandoned (the robot died during it and nobody
-// finished it): its stops go like a finished patrol's, and a late finish fuses what is
-// left. A macro, so that the statements stay literals.
+// the daemon restarted during the patrol (Pipeline::finish). A running patrol that made no
+// stop since ?2 is abandoned (the robot died during it and nobody finished it): its stops
+// go like a finished patrol's, and a late finish fuses what is left. (When it started
+// matters not: a patrol started since ?2 has no stop from before.) A macro, so that the
+// statements stay literals.
 #define NOT_OF_A_RUNNING_PATROL                                                                \
   " AND NOT EXISTS (SELECT 1 FROM patrols p WHERE p.id = d.patrol_id AND p.state = 'running' " \
-  "AND (p.created_at >= ?2 OR EXISTS (SELECT 1 FROM detections l WHERE l.patrol_id = p.id "    \
-  "AND l.created_at >= ?2)))"
+  "AND EXISTS (SELECT 1 FROM detections l WHERE l.patrol_id = p.id AND l.created_at >= ?2))"
 struct Bulk {
   const char* release;
   const char* oldest;

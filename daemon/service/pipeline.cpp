@@ -96,8 +96,9 @@ void strip_for_fusion(ScanDetection& d) {
 }
 
 // The detection a patrol's end stores its fused regions in (Pipeline::finish). Not told by
-// its missing scan: a stop's detection loses its scan too when retention lets it go.
+// its missing scan alone: a stop's detection loses its scan too when retention lets it go.
 bool holds_fused_regions(const storage::DetectionRecord& d) {
+  if (d.scan_id) return false;  // a stop's, and its registration is not read
   const auto r = nlohmann::json::parse(d.registration_json, nullptr, false);
   return r.is_object() && r.value("fusion", false);
 }

@@ -305,14 +305,19 @@ std::string one_stop_model(const DaemonProcess& daemon, const std::string& name,
   return built["state"] == "succeeded" ? id : "";
 }
 
-std::string one_stop_patrol(const DaemonProcess& daemon, const std::string& name,
-                            const std::string& at) {
-  const std::string id = one_stop_model(daemon, name, at);
-  if (id.empty()) return "";
-  const auto patrol = daemon.call(verb::post, "/api/v1/patrols", "", R"({"model_id": )" + id + "}");
+// A new patrol of model `model_id`: the address its stops are posted to; empty on failure.
+std::string start_patrol(const DaemonProcess& daemon, const std::string& model_id) {
+  const auto patrol =
+      daemon.call(verb::post, "/api/v1/patrols", "", R"({"model_id": )" + model_id + "}");
   EXPECT_EQ(patrol.status, 201) << patrol.body;
   if (patrol.status != 201) return "";
   return "/api/v1/patrols/" + std::to_string(patrol.json()["id"].get<int>()) + "/scans";
+}
+
+std::string one_stop_patrol(const DaemonProcess& daemon, const std::string& name,
+                            const std::string& at) {
+  const std::string id = one_stop_model(daemon, name, at);
+  return id.empty() ? "" : start_patrol(daemon, id);
 }
 
 TEST(PipelineIntegration, WithoutTheCameraAPatrolStopIsSpatialOnlyAndSaysSo) {
@@ -396,6 +401,16 @@ const std::string kFloorNoDiskMeets =
     kOneSweep + "database: {min_free_bytes: 1152921504606846976}\n";
 const std::string kLabMiddle = R"({"pose": {"x_m": 1.7, "y_m": 2.0, "yaw_rad": 0}})";
 
+// A stop at the lab's middle posted to `stops`: its job once ended.
+nlohmann::json make_stop(const DaemonProcess& daemon, const std::string& stops) {
+  return wait_job(daemon, daemon.call(verb::post, stops, "", kLabMiddle).json()["job_id"], 600);
+}
+
+// The finish of `patrol` (/api/v1/patrols/{id}): its job once ended.
+nlohmann::json finish_patrol(const DaemonProcess& daemon, const std::string& patrol) {
+  return wait_job(daemon, daemon.call(verb::post, patrol + "/finish").json()["job_id"], 600);
+}
+
 // A patrol of one stop at the lab's middle, the stop made and stored; the patrol runs on.
 struct StoredStop {
   std::string patrol;     // /api/v1/patrols/{id}
@@ -404,8 +419,7 @@ struct StoredStop {
 StoredStop store_one_stop(const DaemonProcess& daemon, const std::string& name) {
   const std::string stops = one_stop_patrol(daemon, name, kLabMiddle);
   if (stops.empty()) return {};
-  const auto stop =
-      wait_job(daemon, daemon.call(verb::post, stops, "", kLabMiddle).json()["job_id"], 600);
+  const auto stop = make_stop(daemon, stops);
   EXPECT_EQ(stop["state"], "succeeded") << stop.dump() << daemon.log();
   EXPECT_EQ(stop["result"]["outcome"], "detected") << stop.dump();
   if (stop["state"] != "succeeded") return {};
@@ -423,8 +437,7 @@ TEST(PipelineIntegration, RetentionLetsAStopsBulkGoAndKeepsTheModelAndTheRecord)
   const auto [patrol, detection] = store_one_stop(daemon, "kept");
   ASSERT_FALSE(detection.empty());
   EXPECT_EQ(daemon.call(verb::get, detection + "/cloud").status, 200);
-  const auto finished =
-      wait_job(daemon, daemon.call(verb::post, patrol + "/finish").json()["job_id"], 600);
+  const auto finished = finish_patrol(daemon, patrol);
   ASSERT_EQ(finished["state"], "succeeded") << finished.dump() << daemon.log();
 
   const auto record = daemon.call(verb::get, detection);
@@ -457,9 +470,9 @@ TEST(PipelineIntegration, RetentionLetsAStopsBulkGoAndKeepsTheModelAndTheRecord)
 }
 
 TEST(PipelineIntegration, ARetentionPassThatFailsLosesNothingAndTheNextOneGoesOn) {
-  // The pass runs on a stop's job once the stop is stored: a storage error in it (a full
-  // disk, a lock held past the timeout) must not fail the job nor lose a row, and the next
-  // pass must go on. A trigger makes the database refuse to let a raw scan go.
+  // The pass runs on a stop's or a patrol's end's job: a storage error in it (a full disk, a
+  // lock held past the timeout) must not fail the job nor lose a row, and the next pass
+  // must go on. A trigger makes the database refuse to let a raw scan go.
   TempDir state;
   DaemonProcess daemon(state, kOneByteCap);
   daemon.start();
@@ -472,8 +485,7 @@ TEST(PipelineIntegration, ARetentionPassThatFailsLosesNothingAndTheNextOneGoesOn
         "CREATE TRIGGER test_keeps_scans BEFORE DELETE ON scans "
         "BEGIN SELECT RAISE(ABORT, 'the test keeps its scans'); END");
   });
-  const auto finished =
-      wait_job(daemon, daemon.call(verb::post, patrol + "/finish").json()["job_id"], 600);
+  const auto finished = finish_patrol(daemon, patrol);
   ASSERT_EQ(finished["state"], "succeeded") << finished.dump() << daemon.log();
   EXPECT_NE(daemon.log().find("the test keeps its scans"), std::string::npos) << daemon.log();
   const auto kept = daemon.call(verb::get, detection);
@@ -483,13 +495,9 @@ TEST(PipelineIntegration, ARetentionPassThatFailsLosesNothingAndTheNextOneGoesOn
   // The next stop's pass, with the database willing again, lets the finished stop go.
   db.write([](SQLite::Database& tx) { tx.exec("DROP TRIGGER test_keeps_scans"); });
   const auto model = daemon.call(verb::get, patrol).json()["model_id"].get<int>();
-  const auto next = daemon.call(verb::post, "/api/v1/patrols", "",
-                                R"({"model_id": )" + std::to_string(model) + "}");
-  ASSERT_EQ(next.status, 201) << next.body;
-  const std::string next_stops =
-      "/api/v1/patrols/" + std::to_string(next.json()["id"].get<int>()) + "/scans";
-  const auto again =
-      wait_job(daemon, daemon.call(verb::post, next_stops, "", kLabMiddle).json()["job_id"], 600);
+  const std::string next_stops = start_patrol(daemon, std::to_string(model));
+  ASSERT_FALSE(next_stops.empty());
+  const auto again = make_stop(daemon, next_stops);
   ASSERT_EQ(again["state"], "succeeded") << again.dump() << daemon.log();
   EXPECT_TRUE(daemon.call(verb::get, detection).json()["scan_id"].is_null());
   EXPECT_EQ(daemon.call(verb::get, detection + "/cloud").status, 404);
@@ -508,8 +516,7 @@ TEST(PipelineIntegration, BelowTheFreeSpaceFloorARunningPatrolsStopsGoAndItsEndS
   EXPECT_TRUE(record["scan_id"].is_null()) << record.dump();
   EXPECT_TRUE(record["cloud"].is_null()) << record.dump();
 
-  const auto finished =
-      wait_job(daemon, daemon.call(verb::post, patrol + "/finish").json()["job_id"], 600);
+  const auto finished = finish_patrol(daemon, patrol);
   ASSERT_EQ(finished["state"], "succeeded") << finished.dump() << daemon.log();
   EXPECT_EQ(finished["result"]["detections"], 1) << finished.dump();
   EXPECT_EQ(finished["result"]["redetected"], 0) << finished.dump();
@@ -530,8 +537,7 @@ TEST(PipelineIntegration, WhenTheDiskFilledFromElsewhereAStopMakesRoomBeforeItIs
   const auto [patrol, first] = store_one_stop(daemon, "filled");
   ASSERT_FALSE(first.empty());
   const std::string stops = patrol + "/scans";
-  const auto second =
-      wait_job(daemon, daemon.call(verb::post, stops, "", kLabMiddle).json()["job_id"], 600);
+  const auto second = make_stop(daemon, stops);
   ASSERT_EQ(second["state"], "succeeded") << second.dump() << daemon.log();
   ASSERT_EQ(daemon.terminate(), 0);
 
@@ -542,8 +548,7 @@ TEST(PipelineIntegration, WhenTheDiskFilledFromElsewhereAStopMakesRoomBeforeItIs
         "scans) >= 3 BEGIN SELECT RAISE(ABORT, 'database or disk is full'); END");
   });
   daemon.start();
-  const auto third =
-      wait_job(daemon, daemon.call(verb::post, stops, "", kLabMiddle).json()["job_id"], 600);
+  const auto third = make_stop(daemon, stops);
   ASSERT_EQ(third["state"], "succeeded") << third.dump() << daemon.log();
   // The room came from the patrol's own earlier stops: nothing else could go.
   EXPECT_TRUE(daemon.call(verb::get, first).json()["scan_id"].is_null());

@@ -200,8 +200,6 @@ TEST(Retention, ARunningPatrolIdleForLongerThanTheAgeLimitIsAbandoned) {
   const std::int64_t idle = detections.start_patrol(p.model, kNow - 45 * kDay).id;
   const RunningStop first = running_stop(p, idle, kNow - 45 * kDay);
   const RunningStop last = running_stop(p, idle, kNow - 31 * kDay);
-  // Started 31 days ago and never stopped anywhere: abandoned too, nothing to let go.
-  detections.start_patrol(p.model, kNow - 31 * kDay);
   // Started yesterday, a stop today: alive.
   const std::int64_t alive = detections.start_patrol(p.model, kNow - kDay).id;
   const RunningStop today = running_stop(p, alive, kNow);
